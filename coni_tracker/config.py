@@ -1,0 +1,203 @@
+"""The controller's typed configuration: one source of truth for every parameter.
+
+Defaults follow the paper (section 5.1, Table 4) where it gives values; where we deviate, the
+field's doc says why. `config/controller.yaml` mirrors these defaults (a test keeps them equal).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from coni_tracker.params import ConfigError, load, load_yaml, param, section
+
+VARIANTS = {
+    # name: (use_ukf, adaptive_weights, compensation)  -- paper Table 5
+    'full': (True, True, True),
+    'no_ukf': (False, True, True),
+    'no_aw': (True, False, True),
+    'no_comp': (True, True, False),
+    'mpc_only': (False, False, False),
+}
+
+V3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PreprocessConfig:
+    """UGV IMU -> platform motion at the G origin (Fig. 2, eq. 2.2)."""
+    lever_arm: V3 = param((0.3, 0.0, 0.2), -10.0, 10.0, 'm', 'IMU position r_G in G')
+    mount_rpy: V3 = param((0.0, 0.0, 0.0), -3.1416, 3.1416, 'rad',
+                          'IMU mounting rotation R_G_IMU as roll, pitch, yaw')
+    alpha_cutoff_hz: float = param(6.0, 0.1, 100.0, 'Hz',
+                                   'first-order cutoff of the gyro derivative (alpha_meas)')
+    gyro_bias: V3 = param((0.0, 0.0, 0.0), -1.0, 1.0, 'rad/s', 'known gyro bias (IMU frame)')
+    accel_bias: V3 = param((0.0, 0.0, 0.0), -5.0, 5.0, 'm/s^2', 'known accel bias (IMU frame)')
+    bias_calibration_s: float = param(0.0, 0.0, 60.0, 's',
+                                      'average the gyro over this initial time at rest as bias')
+    max_gap_s: float = param(0.1, 0.001, 10.0, 's',
+                             'a sample gap longer than this resets the derivative filter')
+    lever_arm_in: str = param('preprocessor', choices=('preprocessor', 'ukf'),
+                              doc='where lever-arm compensation happens: before the UKF '
+                                  '(paper eq. 2.2) or in the UKF measurement model')
+
+
+@dataclass(frozen=True)
+class UkfConfig:
+    """Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11)."""
+    sigma_omega: float = param(0.15, 1e-4, 10.0, 'rad/s', 'gyro noise std (5.1.1)')
+    sigma_alpha: float = param(0.20, 1e-4, 100.0, 'rad/s^2',
+                               'alpha_meas noise std (5.1.1); the filtered derivative of a '
+                               'noisy gyro is noisier than this: see sigma_alpha_auto')
+    sigma_alpha_auto: bool = param(True, doc='derive the alpha_meas noise from the gyro noise, '
+                                              'the sample rate and the derivative cutoff')
+    sigma_a: float = param(0.12, 1e-4, 10.0, 'm/s^2', 'apparent acceleration noise std (5.1.1)')
+    q_omega: float = param(1e-3, 0.0, 10.0, 'rad/s', 'process std of omega per step')
+    q_alpha: float = param(0.15, 1e-6, 100.0, 'rad/s^2', 'alpha random-walk std per step')
+    q_a: float = param(0.05, 1e-6, 100.0, 'm/s^2', 'a_app random-walk std per step')
+    sp_alpha: float = param(0.5, 1e-3, 1.0, '', 'sigma-point spread alpha (Merwe)')
+    sp_beta: float = param(2.0, 0.0, 10.0, '', 'sigma-point beta (2 = Gaussian)')
+    sp_kappa: float = param(0.0, -9.0, 10.0, '', 'sigma-point kappa')
+    preview_steps: int = param(2, 0, 50, 'steps', 'N_LA: preview extrapolation (eq. 2.10)')
+    smoothing_tau: float = param(0.02, 0.0, 1.0, 's', 'first-order smoothing of the preview')
+    gamma_p: float = param(0.5, 1e-6, 1e6, '', 'c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11)')
+    init_std: V3 = param((0.5, 2.0, 1.0), 1e-6, 100.0, '',
+                         'initial std of omega [rad/s], alpha [rad/s^2], a_app [m/s^2]')
+
+
+@dataclass(frozen=True)
+class WeightRange:
+    """One diagonal weight block scheduled between its minimum and maximum (Table 4)."""
+    min: V3 = param((1.0, 1.0, 1.0), 0.0, 1e9)
+    max: V3 = param((1.0, 1.0, 1.0), 0.0, 1e9)
+
+    def validate(self):
+        if any(lo > hi for lo, hi in zip(self.min, self.max)):
+            raise ValueError(f'min {self.min} exceeds max {self.max}')
+
+
+def _wr(lo, hi):
+    return section(lambda: WeightRange(min=lo, max=hi))
+
+
+@dataclass(frozen=True)
+class SchedulingConfig:
+    """Continuous gain scheduling (eqs. 3.2-3.3, 3.7-3.8, Table 4)."""
+    q_pos: WeightRange = _wr((1800.0, 3500.0, 1800.0), (2800.0, 5500.0, 2800.0))
+    q_vel: WeightRange = _wr((150.0, 280.0, 150.0), (450.0, 800.0, 450.0))
+    r: WeightRange = _wr((0.003, 0.003, 0.003), (0.35, 0.28, 0.42))
+    s_pos: WeightRange = _wr((900.0, 1750.0, 900.0), (1400.0, 2750.0, 1400.0))
+    s_vel: WeightRange = _wr((75.0, 140.0, 75.0), (225.0, 400.0, 225.0))
+    r_scale: float = param(100.0, 1e-3, 1e6, '',
+                           'multiplies Table 4 R: its R_min gives a ~800 s^-2 position gain '
+                           'that no quadrotor attitude loop can follow')
+    r_interp: str = param('geometric', choices=('linear', 'geometric'),
+                          doc='interpolation of R between min and max (R spans 100x)')
+    kappa_omega: float = param(2.0, 0.0, 1e3, 's/rad', 'eta gain on |omega| (eq. 3.7)')
+    kappa_alpha: float = param(1.0, 0.0, 1e3, 's^2/rad', 'eta gain on |alpha|')
+    kappa_a: float = param(0.5, 0.0, 1e3, 's^2/m', 'eta gain on |a_app - g e3|')
+    kappa_p: float = param(1.0, 0.0, 1e6, '', 'eta gain on tr(P_ukf)')
+    kappa_d: float = param(0.0, 0.0, 1e3, 's^2/m', 'eta gain on sigma_d (model mismatch)')
+    eta_offset: float = param(2.0, -100.0, 100.0, '', 'sigmoid centre: eta = sig(s - offset)')
+    alpha_f: float = param(0.05, 1e-4, 1.0, '', 'weight low-pass per step (eq. 3.8)')
+    fixed_eta: float = param(0.5, 0.0, 1.0, '', 'eta used when scheduling is off (no_aw)')
+    beta_min: float = param(0.8, 0.0, 1.0, '', 'lowest overall compensation gain beta_comp')
+    gamma_cori: float = param(1.0, 0.0, 1.0, '', 'Coriolis compensation coefficient (3.3)')
+    gamma_cent: float = param(1.0, 0.0, 1.0, '', 'centrifugal compensation coefficient')
+    gamma_eul: float = param(1.0, 0.0, 1.0, '', 'Euler compensation coefficient')
+    gamma_app: float = param(1.0, 0.0, 1.0, '',
+                             'apparent-acceleration coefficient; applied to a_app - g e3 '
+                             'so that static gravity is always compensated in full')
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Physical limits of the UAV and the attitude loop of the setpoint mapping."""
+    thrust_min: float = param(2.0, 0.0, 100.0, 'm/s^2', 'lowest collective thrust')
+    thrust_max: float = param(20.0, 1.0, 200.0, 'm/s^2', 'highest collective thrust')
+    tilt_max: float = param(0.6, 0.05, 1.5, 'rad', 'largest thrust tilt from the G z axis')
+    rate_max_rp: float = param(6.0, 0.1, 50.0, 'rad/s', 'roll/pitch rate limit')
+    rate_max_yaw: float = param(3.0, 0.1, 50.0, 'rad/s', 'yaw rate limit')
+    k_att_rp: float = param(14.0, 0.1, 200.0, '1/s', 'roll/pitch attitude error gain')
+    k_att_yaw: float = param(4.0, 0.0, 100.0, '1/s', 'yaw attitude error gain')
+    rate_feedforward: bool = param(True, doc='add R_A_G omega_G (eq. 1.9) and the planned '
+                                              'thrust-direction rate to the body rates')
+
+    def validate(self):
+        if self.thrust_min >= self.thrust_max:
+            raise ValueError('thrust_min must be below thrust_max')
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    """Linear time-varying MPC over [p, v] in G (section 4, 5.1.2)."""
+    dt: float = param(0.01, 1e-3, 0.1, 's', 'control period and model step')
+    horizon: int = param(60, 2, 400, 'steps', 'prediction horizon Np')
+    control_horizon: int = param(25, 1, 400, 'steps', 'Nc: inputs are held after it')
+    u_delta_max: float = param(12.0, 0.1, 100.0, 'm/s^2', '|u - u_ref| per axis (5.1.2)')
+    terminal: str = param('dare', choices=('dare', 'table'),
+                          doc='terminal weight: discrete LQR (DARE) or Table 4 S')
+    preview: str = param('extrapolate', choices=('frozen', 'extrapolate'),
+                         doc='platform parameters over the horizon: frozen at the N_LA preview '
+                             'or extrapolated with alpha (eq. 2.10) up to preview_time')
+    preview_time: float = param(0.2, 0.0, 5.0, 's', 'extrapolation stops after this time')
+    tighten_gain: float = param(1.0, 0.0, 100.0, '',
+                                'input bounds shrink by this x the 1-sigma a_app uncertainty')
+    tighten_max: float = param(3.0, 0.0, 50.0, 'm/s^2', 'largest tightening')
+    disturbance_observer: bool = param(True, doc='estimate the residual acceleration from the '
+                                                  'one-step prediction error (offset-free MPC)')
+    dob_gain: float = param(0.05, 0.0, 1.0, '', 'disturbance observer low-pass per step')
+    dob_max: float = param(3.0, 0.0, 50.0, 'm/s^2', 'disturbance estimate bound')
+    max_iter: int = param(400, 10, 100000, '', 'OSQP iteration limit')
+    eps_abs: float = param(1e-4, 1e-9, 1.0, '', 'OSQP absolute tolerance')
+    eps_rel: float = param(1e-4, 1e-9, 1.0, '', 'OSQP relative tolerance')
+
+    def validate(self):
+        if self.control_horizon > self.horizon:
+            raise ValueError('control_horizon must not exceed horizon')
+
+
+@dataclass(frozen=True)
+class RelativeFilterConfig:
+    """Kalman filter of the measured relative state [p, v] with the MPC's model."""
+    enabled: bool = param(True, doc='filter the relative state (off: use raw measurements)')
+    q_pos: float = param(0.002, 1e-9, 10.0, 'm', 'process std of p per step')
+    q_vel: float = param(0.03, 1e-9, 10.0, 'm/s', 'process std of v per step')
+    sigma_pos: float = param(0.02, 1e-6, 10.0, 'm', 'relative position measurement std')
+    sigma_vel: float = param(0.05, 1e-6, 10.0, 'm/s', 'relative velocity measurement std')
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything the onboard controller needs."""
+    variant: str = param('full', choices=tuple(VARIANTS), doc='ablation switch (Table 5)')
+    preprocess: PreprocessConfig = section(PreprocessConfig)
+    ukf: UkfConfig = section(UkfConfig)
+    scheduling: SchedulingConfig = section(SchedulingConfig)
+    vehicle: VehicleConfig = section(VehicleConfig)
+    mpc: MpcConfig = section(MpcConfig)
+    relative_filter: RelativeFilterConfig = section(RelativeFilterConfig)
+
+    @property
+    def use_ukf(self) -> bool:
+        return VARIANTS[self.variant][0]
+
+    @property
+    def adaptive_weights(self) -> bool:
+        return VARIANTS[self.variant][1]
+
+    @property
+    def compensation(self) -> bool:
+        return VARIANTS[self.variant][2]
+
+
+def load_controller_config(path=None, overrides=None) -> ControllerConfig:
+    """Defaults, else the YAML file at `path` (its `controller:` mapping or the whole file)."""
+    if path is None:
+        return load(ControllerConfig, overrides or {})
+    cfg = load_yaml(ControllerConfig, path)
+    if overrides:
+        from coni_tracker.params import replace
+        cfg = replace(cfg, **overrides)
+    return cfg
+
+
+__all__ = ['ConfigError', 'ControllerConfig', 'VARIANTS', 'load_controller_config']

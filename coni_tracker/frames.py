@@ -1,0 +1,125 @@
+"""Frames and rotation helpers (numpy arrays, SI units).
+
+Conventions: quaternions are `[w, x, y, z]` (scalar first, as in the paper, section 2.1);
+`R_A_B` rotates vectors from frame B into frame A (`v_A = R_A_B @ v_B`); the world W is ENU
+and bodies are FLU (REP-103). NED/FRD appear only at the MAVLink edge.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+GRAVITY = 9.80665
+"""Standard gravity [m/s^2]."""
+
+G_W = np.array([0.0, 0.0, -GRAVITY])
+"""Gravity vector in the ENU world frame W [m/s^2]."""
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+# ENU <-> NED (world) and FLU <-> FRD (body): both are the same involutive axis permutation
+# for the world frame, and a flip of y and z for the body frame.
+R_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+R_FRD_FLU = np.diag([1.0, -1.0, -1.0])
+
+
+def skew(v) -> np.ndarray:
+    """Skew-symmetric matrix [v x] with skew(a) @ b == cross(a, b); v has shape (..., 3)."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def vee(m) -> np.ndarray:
+    """Inverse of `skew` for the skew part of a (..., 3, 3) matrix."""
+    m = np.asarray(m, dtype=float)
+    return 0.5 * np.stack([m[..., 2, 1] - m[..., 1, 2],
+                           m[..., 0, 2] - m[..., 2, 0],
+                           m[..., 1, 0] - m[..., 0, 1]], axis=-1)
+
+
+def quat_to_rot(q) -> np.ndarray:
+    """Rotation matrix of unit quaternion q = [w, x, y, z] (shape (..., 4) -> (..., 3, 3))."""
+    q = np.asarray(q, dtype=float)
+    return Rotation.from_quat(q[..., [1, 2, 3, 0]]).as_matrix()
+
+
+def rot_to_quat(r) -> np.ndarray:
+    """Unit quaternion [w, x, y, z] with non-negative w of rotation matrix r."""
+    xyzw = Rotation.from_matrix(np.asarray(r, dtype=float)).as_quat()
+    q = xyzw[..., [3, 0, 1, 2]]
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton product a (x) b of [w, x, y, z] quaternions."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    aw, av = a[..., :1], a[..., 1:]
+    bw, bv = b[..., :1], b[..., 1:]
+    w = aw * bw - np.sum(av * bv, axis=-1, keepdims=True)
+    v = aw * bv + bw * av + np.cross(av, bv)
+    return np.concatenate([w, v], axis=-1)
+
+
+def quat_normalize(q) -> np.ndarray:
+    """q / |q|; raises ValueError for a zero or non-finite quaternion."""
+    q = np.asarray(q, dtype=float)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(n)) or np.any(n < 1e-9):
+        raise ValueError(f'invalid quaternion {q}')
+    return q / n
+
+
+def rpy_to_rot(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll): body (FLU) to parent (ENU) for Z-Y-X Euler angles."""
+    return Rotation.from_euler('ZYX', [yaw, pitch, roll]).as_matrix()
+
+
+def rot_to_rpy(r) -> np.ndarray:
+    """[roll, pitch, yaw] of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    yaw, pitch, roll = Rotation.from_matrix(np.asarray(r, dtype=float)).as_euler('ZYX')
+    return np.array([roll, pitch, yaw])
+
+
+def yaw_of(r) -> float:
+    """Heading of the body x axis projected on the parent's x-y plane [rad]."""
+    r = np.asarray(r, dtype=float)
+    return float(np.arctan2(r[1, 0], r[0, 0]))
+
+
+def enu_to_ned(v_enu) -> np.ndarray:
+    """World vector ENU -> NED: (x, y, z) -> (y, x, -z)."""
+    return np.asarray(v_enu, dtype=float) @ R_NED_ENU.T
+
+
+def ned_to_enu(v_ned) -> np.ndarray:
+    """World vector NED -> ENU (the same permutation)."""
+    return np.asarray(v_ned, dtype=float) @ R_NED_ENU.T
+
+
+def flu_to_frd(v_flu) -> np.ndarray:
+    """Body vector FLU -> FRD: (x, y, z) -> (x, -y, -z)."""
+    return np.asarray(v_flu, dtype=float) @ R_FRD_FLU.T
+
+
+def frd_to_flu(v_frd) -> np.ndarray:
+    """Body vector FRD -> FLU (the same flip)."""
+    return np.asarray(v_frd, dtype=float) @ R_FRD_FLU.T
+
+
+def attitude_flu_enu_to_frd_ned(q_enu_flu) -> np.ndarray:
+    """Attitude quaternion body FLU -> world ENU  ==>  body FRD -> world NED.
+
+    R_NED_FRD = R_NED_ENU @ R_ENU_FLU @ R_FLU_FRD.
+    """
+    r = R_NED_ENU @ quat_to_rot(q_enu_flu) @ R_FRD_FLU
+    return rot_to_quat(r)
+
+
+def attitude_frd_ned_to_flu_enu(q_ned_frd) -> np.ndarray:
+    """Attitude quaternion body FRD -> world NED  ==>  body FLU -> world ENU."""
+    r = R_NED_ENU @ quat_to_rot(q_ned_frd) @ R_FRD_FLU
+    return rot_to_quat(r)

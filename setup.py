@@ -1,0 +1,54 @@
+"""ament_python package coni_tracker: also a plain pip-installable Python package."""
+from glob import glob
+
+from setuptools import setup
+
+PACKAGE = 'coni_tracker'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=[PACKAGE, 'sim_bridge'],
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        (f'share/{PACKAGE}/config/scenarios', glob('config/scenarios/*.yaml')),
+        (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        'numpy>=1.24',
+        'scipy>=1.10',
+        'osqp>=1.0',
+        'filterpy==2.0.0',
+        'pymavlink>=2.4',
+        'rosbags>=0.11',
+        'pyyaml>=6.0',
+        'matplotlib>=3.7',
+        'tqdm>=4.60',
+    ],
+    extras_require={
+        'ros': [
+            'ros-jazzy-rclpy[fastrtps]',
+            'ros-jazzy-sensor-msgs',
+            'ros-jazzy-geometry-msgs',
+            'ros-jazzy-nav-msgs',
+            'ros-jazzy-std-msgs',
+            'ros-jazzy-diagnostic-msgs',
+        ],
+        'test': ['pytest>=7', 'ruff>=0.4'],
+    },
+    zip_safe=True,
+    maintainer='coni_tracker maintainers',
+    maintainer_email='maintainers@coni-tracker.dev',
+    description='Non-inertial-frame UAV-over-UGV tracking: platform UKF + gain-scheduled MPC.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'coni-tracker-eval = coni_tracker.cli.eval:main',
+            'coni-tracker-experiments = coni_tracker.cli.experiments:main',
+        ],
+    },
+)
