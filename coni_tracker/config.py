@@ -70,7 +70,7 @@ class WeightRange:
     max: V3 = param((1.0, 1.0, 1.0), 0.0, 1e9)
 
     def validate(self):
-        if any(lo > hi for lo, hi in zip(self.min, self.max)):
+        if any(lo > hi for lo, hi in zip(self.min, self.max, strict=False)):
             raise ValueError(f'min {self.min} exceeds max {self.max}')
 
 
@@ -200,4 +200,4 @@ def load_controller_config(path=None, overrides=None) -> ControllerConfig:
     return cfg
 
 
-__all__ = ['ConfigError', 'ControllerConfig', 'VARIANTS', 'load_controller_config']
+__all__ = ['VARIANTS', 'ConfigError', 'ControllerConfig', 'load_controller_config']

@@ -55,7 +55,7 @@ def relative_attitude_rate(q_G_A, omega_A_A, omega_G_G) -> np.ndarray:
     R_A_G = np.swapaxes(quat_to_rot(q_G_A), -1, -2)
     omega_rel_A = np.asarray(omega_A_A, dtype=float) - np.einsum('...ij,...j->...i', R_A_G,
                                                                    omega_G_G)
-    pure = np.concatenate([np.zeros(omega_rel_A.shape[:-1] + (1,)), omega_rel_A], axis=-1)
+    pure = np.concatenate([np.zeros((*omega_rel_A.shape[:-1], 1)), omega_rel_A], axis=-1)
     return 0.5 * quat_multiply(q_G_A, pure)
 
 

@@ -26,7 +26,7 @@ R_FRD_FLU = np.diag([1.0, -1.0, -1.0])
 def skew(v) -> np.ndarray:
     """Skew-symmetric matrix [v x] with skew(a) @ b == cross(a, b); v has shape (..., 3)."""
     v = np.asarray(v, dtype=float)
-    out = np.zeros(v.shape[:-1] + (3, 3))
+    out = np.zeros((*v.shape[:-1], 3, 3))
     out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
     out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]

@@ -1,0 +1,245 @@
+"""Linear time-varying MPC of the relative translational state in G (paper section 4).
+
+State x = [p_G_A, v_G_A] (6), input u = thrust acceleration in G (3), eq. (3.1):
+
+    v' = u + M_j p + K_j v + g_j,   M_j = -beta (gc [w_j x]^2 + ge [alpha_j x]),
+                                    K_j = -2 beta gk [w_j x],
+                                    g_j = -(g e3 + beta ga (a_app_j - g e3)) + d_hat
+
+The terms linear in p and v (centrifugal, Euler, Coriolis; eq. 3.2-3.3) live in the model
+matrices, the apparent acceleration and the disturbance estimate in the affine term. The
+problem is condensed over the Nc distinct inputs (inputs held after Nc) and solved by OSQP,
+set up once: each step updates only P's values and the q, l, u vectors.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import osqp
+from scipy import sparse
+from scipy.linalg import solve_discrete_are
+
+from coni_tracker.config import MpcConfig, SchedulingConfig, VehicleConfig
+from coni_tracker.frames import E3, GRAVITY, skew
+from coni_tracker.scheduling import Weights
+
+_SOLVED = osqp.SolverStatus.OSQP_SOLVED
+
+
+@dataclass(frozen=True)
+class Model:
+    """Continuous-time terms of eq. (3.1) per horizon stage: M, K (N,3,3) and g (N,3)."""
+    M: np.ndarray
+    K: np.ndarray
+    g: np.ndarray
+
+    def equilibrium_input(self, p_ref: np.ndarray) -> np.ndarray:
+        """u_ref_j holding x = [p_ref, 0] at rest in G: u = -(M_j p_ref) - g_j, shape (N,3)."""
+        return -np.einsum('jab,b->ja', self.M, p_ref) - self.g
+
+
+def platform_model(omega_G, alpha_G, a_app_G, weights: Weights | None,
+                   cfg: SchedulingConfig, compensation: bool, d_G=None) -> Model:
+    """Eq. (3.1)-(3.3) terms for parameter sequences omega, alpha, a_app of shape (N,3).
+
+    Without compensation (variants no_comp, mpc_only) the model keeps static gravity only.
+    The gamma of the apparent acceleration scales its deviation from static gravity.
+    """
+    omega_G = np.atleast_2d(omega_G)
+    n = omega_G.shape[0]
+    d = np.zeros(3) if d_G is None else np.asarray(d_G)
+    if not compensation:
+        zeros = np.zeros((n, 3, 3))
+        return Model(zeros, zeros.copy(), np.broadcast_to(-GRAVITY * E3 + d, (n, 3)).copy())
+    beta = 1.0 if weights is None else weights.beta_comp
+    W = skew(omega_G)
+    M = -beta * (cfg.gamma_cent * (W @ W) + cfg.gamma_eul * skew(np.atleast_2d(alpha_G)))
+    K = -2.0 * beta * cfg.gamma_cori * W
+    a_dev = np.atleast_2d(a_app_G) - GRAVITY * E3
+    g = -(GRAVITY * E3 + beta * cfg.gamma_app * a_dev) + d
+    return Model(M, K, np.broadcast_to(g, (n, 3)).copy())
+
+
+def discretize(model: Model, dt: float):
+    """Zero-order-hold discretisation by the matrix-exponential series (to dt^4).
+
+    Returns A (N,6,6), B (N,6,3), c (N,6) with x_{j+1} = A_j x_j + B_j u_j + c_j, and
+    A_inv = exp(-A_c dt) (the same series with -dt, the inverse to the same order). The series
+    error is O((|A| dt)^5 / 120), below 1e-10 for |omega| <= 5 rad/s at dt = 0.01 s.
+    """
+    n = model.M.shape[0]
+    Ac = np.zeros((n, 6, 6))
+    Ac[:, 0:3, 3:6] = np.eye(3)
+    Ac[:, 3:6, 0:3] = model.M
+    Ac[:, 3:6, 3:6] = model.K
+    I6 = np.eye(6)
+    A2 = Ac @ Ac
+    A3 = A2 @ Ac
+    A4 = A3 @ Ac
+    A = I6 + Ac * dt + A2 * (dt ** 2 / 2) + A3 * (dt ** 3 / 6) + A4 * (dt ** 4 / 24)
+    A_inv = I6 - Ac * dt + A2 * (dt ** 2 / 2) - A3 * (dt ** 3 / 6) + A4 * (dt ** 4 / 24)
+    S = I6 * dt + Ac * (dt ** 2 / 2) + A2 * (dt ** 3 / 6) + A3 * (dt ** 4 / 24)
+    B = S[:, :, 3:6]
+    c = np.einsum('jab,jb->ja', B, model.g)
+    return A, B, c, A_inv
+
+
+@lru_cache(maxsize=256)
+def _dare_axis(q_pos: float, q_vel: float, r: float, dt: float) -> np.ndarray:
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    B = np.array([[dt * dt / 2.0], [dt]])
+    return solve_discrete_are(A, B, np.diag([q_pos, q_vel]), np.array([[r]]))
+
+
+def terminal_weight(weights: Weights, dt: float) -> np.ndarray:
+    """Discrete LQR cost-to-go (scipy DARE) of the nominal point (double integrator per axis).
+
+    Weights are rounded to 3 significant digits so the cache absorbs the slow eq. (3.8) drift.
+    """
+    P = np.zeros((6, 6))
+    for i in range(3):
+        qp, qv, r = (float(f'{w[i]:.3g}') for w in (weights.q_pos, weights.q_vel, weights.r))
+        Pi = _dare_axis(qp, qv, r, dt)
+        P[np.ix_([i, i + 3], [i, i + 3])] = Pi
+    return P
+
+
+@dataclass(frozen=True)
+class MpcSolution:
+    """One step's result: the first two inputs, the predicted states and the solver report."""
+    u0: np.ndarray
+    u1: np.ndarray
+    x_pred: np.ndarray
+    status: str
+    iterations: int
+    solve_ms: float
+    fallback: bool
+
+
+class LtvMpc:
+    """Condensed LTV MPC with input box |u - u_ref| <= u_delta_max, thrust range and tilt pyramid.
+
+    Physical limits in G (z axis up): thrust_min <= u_z <= thrust_max / sqrt(1 + 2 tan^2),
+    |u_x|, |u_y| <= tan(tilt_max) u_z, so |u| <= thrust_max and the tilt stays within limits.
+    """
+
+    def __init__(self, cfg: MpcConfig, vehicle: VehicleConfig):
+        self.cfg, self.vehicle = cfg, vehicle
+        N, Nc = cfg.horizon, cfg.control_horizon
+        self.N, self.Nc, self.nu = N, Nc, 3 * Nc
+        self.stage_input = np.minimum(np.arange(N), Nc - 1)
+        self._lower = np.arange(N)[:, None] >= np.arange(Nc - 1)[None, :]
+        self.hold_count = np.bincount(self.stage_input, minlength=Nc).astype(float)
+        self.tan_tilt = float(np.tan(vehicle.tilt_max))
+        self.uz_max = vehicle.thrust_max / np.sqrt(1.0 + 2.0 * self.tan_tilt ** 2)
+        self._triu = np.triu_indices(self.nu)
+        order = np.lexsort((self._triu[0], self._triu[1]))  # CSC order: by column, then row
+        self._triu = (self._triu[0][order], self._triu[1][order])
+        P0 = sparse.csc_matrix((np.ones(len(order)), self._triu), shape=(self.nu, self.nu))
+        self._A = self._constraint_matrix()
+        m = self._A.shape[0]
+        self._solver = osqp.OSQP()
+        self._solver.setup(P0, np.zeros(self.nu), self._A, -np.ones(m), np.ones(m),
+                           verbose=False, warm_starting=True, polishing=False,
+                           max_iter=cfg.max_iter, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel,
+                           adaptive_rho=True, check_termination=5)
+        self._n_px = len(order)
+        self._u_prev: np.ndarray | None = None
+        self.solves = 0
+        self.fallbacks = 0
+
+    def _constraint_matrix(self) -> sparse.csc_matrix:
+        """Rows: the nu inputs (box), then 4 tilt rows per input: u_x -/+ t u_z, u_y -/+ t u_z."""
+        t = self.tan_tilt
+        rows = [sparse.identity(self.nu, format='csr')]
+        tilt = np.array([[1.0, 0.0, -t], [1.0, 0.0, t], [0.0, 1.0, -t], [0.0, 1.0, t]])
+        rows.append(sparse.kron(sparse.identity(self.Nc), tilt, format='csr'))
+        return sparse.vstack(rows, format='csc')
+
+    def _bounds(self, u_ref_in: np.ndarray, tighten: float):
+        """l, u: box around u_ref (tightened), intersected with the physical limits."""
+        half = max(self.cfg.u_delta_max - tighten, 0.1 * self.cfg.u_delta_max)
+        lo = u_ref_in - half
+        hi = u_ref_in + half
+        z_lo = min(self.vehicle.thrust_min + tighten, 0.5 * self.uz_max)
+        z_hi = max(self.uz_max - tighten, z_lo + 0.1)
+        lo[:, 2] = np.maximum(lo[:, 2], z_lo)
+        hi[:, 2] = np.minimum(hi[:, 2], z_hi)
+        empty = lo[:, 2] > hi[:, 2]  # u_ref outside the physical range: physics wins
+        lo[empty, 2], hi[empty, 2] = z_lo, z_hi
+        tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], self.Nc)
+        tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], self.Nc)
+        return (np.concatenate([lo.ravel(), tilt_lo]), np.concatenate([hi.ravel(), tilt_hi]))
+
+    def condense(self, x0, A, B, c, A_inv):
+        """x_{j+1} = Gam_j U + free_j for j = 0..N-1; returns Gam (N,6,nu), free (N,6).
+
+        With Psi_j = A_j ... A_0, the effect of stage k on x_{j+1} is Psi_j Psi_k^-1 B_k, so
+        the sums over k become cumulative sums: one short 6x6 product loop, the rest batched.
+        """
+        N, Nc = self.N, self.Nc
+        Psi = np.empty((N, 6, 6))
+        Psi_inv = np.empty((N, 6, 6))
+        acc, acc_inv = np.eye(6), np.eye(6)
+        for j in range(N):
+            acc = A[j] @ acc
+            acc_inv = acc_inv @ A_inv[j]
+            Psi[j], Psi_inv[j] = acc, acc_inv
+        Y = Psi_inv @ B                                   # (N,6,3)
+        Z = np.zeros((N, 6, Nc, 3))
+        Z[:, :, :Nc - 1] = np.where(self._lower[:, None, :, None],
+                                    Y[None, :Nc - 1].transpose(0, 2, 1, 3), 0.0)
+        Z[Nc - 1:, :, Nc - 1] = np.cumsum(Y[Nc - 1:], axis=0)   # inputs held after Nc
+        Zflat = Z.reshape(N, 6, 3 * Nc)
+        Gam = Psi @ Zflat
+        free = np.einsum('jab,jb->ja', Psi, x0 + np.cumsum(np.einsum('jab,jb->ja', Psi_inv, c),
+                                                             axis=0))
+        return Gam, free
+
+    def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
+              ) -> MpcSolution:
+        """One receding-horizon step from relative state x0 = [p, v] towards [p_ref, 0]."""
+        t_start = time.perf_counter()
+        cfg = self.cfg
+        p_ref = np.asarray(p_ref, dtype=float)
+        Gam, free = self.condense(x0, *discretize(model, cfg.dt))
+        x_ref = np.concatenate([p_ref, np.zeros(3)])
+        err = free - x_ref
+        q = np.concatenate([weights.q_pos, weights.q_vel])
+        P_term = (terminal_weight(weights, cfg.dt) if cfg.terminal == 'dare'
+                  else np.diag(np.concatenate([weights.s_pos, weights.s_vel])))
+        sq = np.sqrt(q)
+        Gw = (Gam[:-1] * sq[None, :, None]).reshape(-1, self.nu)
+        H = Gw.T @ Gw + Gam[-1].T @ P_term @ Gam[-1]
+        f = Gw.T @ (err[:-1] * sq).ravel() + Gam[-1].T @ (P_term @ err[-1])
+        u_ref = model.equilibrium_input(p_ref)
+        r = weights.r
+        H[np.diag_indices(self.nu)] += np.repeat(self.hold_count, 3) * np.tile(r, self.Nc)
+        u_ref_sum = u_ref[:self.Nc].copy()
+        u_ref_sum[-1] = u_ref[self.Nc - 1:].sum(axis=0)
+        f -= (u_ref_sum * r).ravel()
+        scale = 1.0 / float(np.mean(np.diag(H)))
+        lo, hi = self._bounds(u_ref[:self.Nc].copy(), tighten)
+        self._solver.update(Px=2.0 * scale * H[self._triu], q=2.0 * scale * f, l=lo, u=hi)
+        if self._u_prev is not None:
+            shifted = np.concatenate([self._u_prev[3:], self._u_prev[-3:]])
+            self._solver.warm_start(x=shifted)
+        res = self._solver.solve(raise_error=False)
+        self.solves += 1
+        status = res.info.status
+        U = res.x
+        ok = (res.info.status_val == _SOLVED and U is not None and np.all(np.isfinite(U)))
+        if not ok:
+            self.fallbacks += 1
+            base = (np.concatenate([self._u_prev[3:], self._u_prev[-3:]])
+                    if self._u_prev is not None else u_ref[:self.Nc].ravel())
+            U = np.clip(base, lo[:self.nu], hi[:self.nu])
+        self._u_prev = U.copy()
+        Uc = U.reshape(self.Nc, 3)
+        x_pred = np.einsum('jai,i->ja', Gam, U) + free
+        return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(), x_pred=x_pred,
+                           status=status, iterations=int(res.info.iter),
+                           solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok)
