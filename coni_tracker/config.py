@@ -50,6 +50,13 @@ class UkfConfig:
     sigma_alpha_auto: bool = param(True, doc='derive the alpha_meas noise from the gyro noise, '
                                               'the sample rate and the derivative cutoff')
     sigma_a: float = param(0.12, 1e-4, 10.0, 'm/s^2', 'apparent acceleration noise std (5.1.1)')
+    use_alpha_meas: bool = param(False, doc='use alpha_meas as a measurement row (eq. 2.1); '
+                                             'it is a function of the gyro history, so alpha '
+                                             'is estimated from omega alone when off')
+    nominal_rate_hz: float = param(200.0, 1.0, 5000.0, 'Hz',
+                                   'IMU rate the per-step q_* refer to; Q scales with dt')
+    reset_gap_s: float = param(1.0, 0.01, 100.0, 's',
+                               'a measurement gap longer than this re-initialises the filter')
     q_omega: float = param(1e-3, 0.0, 10.0, 'rad/s', 'process std of omega per step')
     q_alpha: float = param(0.15, 1e-6, 100.0, 'rad/s^2', 'alpha random-walk std per step')
     q_a: float = param(0.05, 1e-6, 100.0, 'm/s^2', 'a_app random-walk std per step')
@@ -142,10 +149,10 @@ class MpcConfig:
     tighten_gain: float = param(1.0, 0.0, 100.0, '',
                                 'input bounds shrink by this x the 1-sigma a_app uncertainty')
     tighten_max: float = param(3.0, 0.0, 50.0, 'm/s^2', 'largest tightening')
-    disturbance_observer: bool = param(True, doc='estimate the residual acceleration from the '
-                                                  'one-step prediction error (offset-free MPC)')
-    dob_gain: float = param(0.05, 0.0, 1.0, '', 'disturbance observer low-pass per step')
-    dob_max: float = param(3.0, 0.0, 50.0, 'm/s^2', 'disturbance estimate bound')
+    platform_timeout: float = param(0.2, 0.01, 10.0, 's',
+                                    'older platform estimates fall back to static gravity')
+    state_timeout: float = param(0.1, 0.01, 10.0, 's',
+                                 'older relative states give a hold setpoint (hover, no rates)')
     max_iter: int = param(400, 10, 100000, '', 'OSQP iteration limit')
     eps_abs: float = param(1e-4, 1e-9, 1.0, '', 'OSQP absolute tolerance')
     eps_rel: float = param(1e-4, 1e-9, 1.0, '', 'OSQP relative tolerance')
@@ -163,6 +170,10 @@ class RelativeFilterConfig:
     q_vel: float = param(0.03, 1e-9, 10.0, 'm/s', 'process std of v per step')
     sigma_pos: float = param(0.02, 1e-6, 10.0, 'm', 'relative position measurement std')
     sigma_vel: float = param(0.05, 1e-6, 10.0, 'm/s', 'relative velocity measurement std')
+    disturbance: bool = param(True, doc='estimate a residual acceleration d (offset-free MPC): '
+                                         'model errors, drag, thrust lag')
+    q_dist: float = param(0.02, 1e-9, 10.0, 'm/s^2', 'random-walk std of d per step')
+    d_max: float = param(3.0, 0.0, 50.0, 'm/s^2', 'bound on |d| per axis')
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ def discretize(model: Model, dt: float):
 
     Returns A (N,6,6), B (N,6,3), c (N,6) with x_{j+1} = A_j x_j + B_j u_j + c_j, and
     A_inv = exp(-A_c dt) (the same series with -dt, the inverse to the same order). The series
-    error is O((|A| dt)^5 / 120), below 1e-10 for |omega| <= 5 rad/s at dt = 0.01 s.
+    error is O((|A_c| dt)^5 / 120): about 1e-10 at |omega| = 2 rad/s, dt = 0.01 s.
     """
     n = model.M.shape[0]
     Ac = np.zeros((n, 6, 6))
@@ -148,6 +148,7 @@ class LtvMpc:
                            adaptive_rho=True, check_termination=5)
         self._n_px = len(order)
         self._u_prev: np.ndarray | None = None
+        self.stage0: tuple | None = None     # (A_0, B_0, c_0) of the last solve
         self.solves = 0
         self.fallbacks = 0
 
@@ -205,7 +206,9 @@ class LtvMpc:
         t_start = time.perf_counter()
         cfg = self.cfg
         p_ref = np.asarray(p_ref, dtype=float)
-        Gam, free = self.condense(x0, *discretize(model, cfg.dt))
+        A, B, c, A_inv = discretize(model, cfg.dt)
+        self.stage0 = (A[0], B[0], c[0])
+        Gam, free = self.condense(x0, A, B, c, A_inv)
         x_ref = np.concatenate([p_ref, np.zeros(3)])
         err = free - x_ref
         q = np.concatenate([weights.q_pos, weights.q_vel])

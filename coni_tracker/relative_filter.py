@@ -1,0 +1,56 @@
+"""Kalman filter of the relative state [p_G_A, v_G_A] and a residual acceleration d_G.
+
+It predicts with the MPC's own discretised model (eq. 3.1) and the thrust actually applied,
+and corrects with the measured relative position and velocity. The residual d (random walk)
+absorbs what the model lacks (drag, thrust lag, compensation errors) and is fed back into the
+MPC's affine term, which makes the MPC offset-free.
+"""
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from coni_tracker.config import RelativeFilterConfig
+
+
+class RelativeStateFilter:
+    """x = [p (3), v (3), d (3)] in G; `predict(A, B, c, u)` then `update(p, v)`."""
+
+    def __init__(self, cfg: RelativeFilterConfig):
+        self.cfg = cfg
+        self.kf = KalmanFilter(dim_x=9, dim_z=6)
+        self.kf.H = np.hstack([np.eye(6), np.zeros((6, 3))])
+        self.kf.R = np.diag([cfg.sigma_pos ** 2] * 3 + [cfg.sigma_vel ** 2] * 3)
+        q_d = cfg.q_dist ** 2 if cfg.disturbance else 0.0
+        self.kf.Q = np.diag([cfg.q_pos ** 2] * 3 + [cfg.q_vel ** 2] * 3 + [q_d] * 3)
+        self._F = np.eye(9)
+        self.initialized = False
+
+    def reset(self, p_G_A, v_G_A) -> None:
+        """Start from a measurement with its own covariance and d = 0."""
+        self.kf.x = np.concatenate([p_G_A, v_G_A, np.zeros(3)])
+        d_var = (0.5 ** 2) if self.cfg.disturbance else 0.0
+        self.kf.P = np.diag(np.concatenate([np.diag(self.kf.R), [d_var] * 3]))
+        self.initialized = True
+
+    def predict(self, A: np.ndarray, B: np.ndarray, c: np.ndarray, u_G: np.ndarray) -> None:
+        """x <- A [p, v] + B (u + d) + c for one model step."""
+        F = self._F
+        F[:6, :6] = A
+        F[:6, 6:] = B if self.cfg.disturbance else 0.0
+        self.kf.predict(u=np.concatenate([B @ u_G + c, np.zeros(3)]), B=np.eye(9), F=F)
+
+    def update(self, p_G_A, v_G_A) -> None:
+        self.kf.update(np.concatenate([p_G_A, v_G_A]))
+        d = self.kf.x[6:]
+        np.clip(d, -self.cfg.d_max, self.cfg.d_max, out=d)
+
+    @property
+    def x(self) -> np.ndarray:
+        """Filtered [p, v]."""
+        return self.kf.x[:6].copy()
+
+    @property
+    def d(self) -> np.ndarray:
+        """Residual acceleration estimate in G [m/s^2]."""
+        return self.kf.x[6:].copy() if self.cfg.disturbance else np.zeros(3)

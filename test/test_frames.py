@@ -1,0 +1,54 @@
+"""Rotation helpers against scipy and the ENU/FLU <-> NED/FRD conventions."""
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from coni_tracker import frames
+
+RNG = np.random.default_rng(0)
+
+
+def test_skew_is_cross_product_and_vee_inverts_it():
+    a, b = RNG.normal(size=(2, 5, 3))
+    np.testing.assert_allclose(np.einsum('nij,nj->ni', frames.skew(a), b), np.cross(a, b))
+    np.testing.assert_allclose(frames.vee(frames.skew(a)), a)
+
+
+def test_quaternion_matrix_round_trip_matches_scipy():
+    r = Rotation.random(20, random_state=1)
+    q = frames.rot_to_quat(r.as_matrix())
+    assert np.all(q[:, 0] >= 0)
+    np.testing.assert_allclose(frames.quat_to_rot(q), r.as_matrix(), atol=1e-12)
+
+
+def test_hamilton_product_composes_rotations():
+    ra, rb = Rotation.random(2, random_state=2)
+    qa, qb = frames.rot_to_quat(ra.as_matrix()), frames.rot_to_quat(rb.as_matrix())
+    np.testing.assert_allclose(frames.quat_to_rot(frames.quat_multiply(qa, qb)),
+                               (ra * rb).as_matrix(), atol=1e-12)
+
+
+def test_rpy_is_zyx():
+    r = frames.rpy_to_rot(0.1, -0.2, 0.3)
+    np.testing.assert_allclose(frames.rot_to_rpy(r), [0.1, -0.2, 0.3])
+    assert frames.yaw_of(frames.rpy_to_rot(0, 0, 0.7)) == pytest.approx(0.7)
+
+
+def test_enu_ned_and_flu_frd():
+    np.testing.assert_allclose(frames.enu_to_ned([1.0, 2.0, 3.0]), [2.0, 1.0, -3.0])
+    np.testing.assert_allclose(frames.ned_to_enu(frames.enu_to_ned([1.0, 2.0, 3.0])), [1, 2, 3])
+    np.testing.assert_allclose(frames.flu_to_frd([1.0, 2.0, 3.0]), [1.0, -2.0, -3.0])
+    # heading east in ENU (yaw 0) is heading 90 deg (east) in NED
+    q_ned = frames.attitude_flu_enu_to_frd_ned([1.0, 0, 0, 0])
+    np.testing.assert_allclose(Rotation.from_quat(q_ned[[1, 2, 3, 0]]).as_euler('ZYX'),
+                               [np.pi / 2, 0, 0], atol=1e-12)
+    q = frames.rot_to_quat(Rotation.random(random_state=3).as_matrix())
+    back = frames.attitude_frd_ned_to_flu_enu(frames.attitude_flu_enu_to_frd_ned(q))
+    np.testing.assert_allclose(frames.quat_to_rot(back), frames.quat_to_rot(q), atol=1e-12)
+
+
+def test_invalid_quaternion_raises():
+    with pytest.raises(ValueError):
+        frames.quat_normalize([0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ValueError):
+        frames.quat_normalize([np.nan, 0.0, 0.0, 1.0])

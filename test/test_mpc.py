@@ -1,0 +1,123 @@
+"""LTV MPC: discretisation, closed loop on its own model, compensation, constraints, fallback."""
+import numpy as np
+import pytest
+from scipy.linalg import expm, solve_discrete_are
+
+from coni_tracker.config import ControllerConfig
+from coni_tracker.frames import E3, GRAVITY
+from coni_tracker.mpc import LtvMpc, discretize, platform_model, terminal_weight
+from coni_tracker.params import replace
+from coni_tracker.scheduling import GainScheduler
+from coni_tracker.types import PlatformEstimate
+
+CFG = ControllerConfig()
+N = CFG.mpc.horizon
+
+
+def _tile(v):
+    return np.tile(np.asarray(v, dtype=float), (N, 1))
+
+
+def _weights(cfg=CFG, eta_est=None):
+    est = eta_est or PlatformEstimate(0.0, np.zeros(3), np.zeros(3), GRAVITY * E3)
+    return GainScheduler(cfg.scheduling, cfg.adaptive_weights).update(est)
+
+
+def test_discretisation_matches_matrix_exponential():
+    omega, alpha, a_app = [0.3, -0.5, 2.0], [0.4, 0.1, -1.5], [1.0, -0.5, 10.0]
+    model = platform_model(_tile(omega), _tile(alpha), _tile(a_app), None, CFG.scheduling, True)
+    A, B, c, A_inv = discretize(model, 0.01)
+    Ac = np.zeros((7 + 3, 7 + 3))  # [x (6), u (3), 1] augmented
+    Ac[0:3, 3:6] = np.eye(3)
+    Ac[3:6, 0:3], Ac[3:6, 3:6] = model.M[0], model.K[0]
+    Ac[3:6, 6:9] = np.eye(3)
+    Ac[3:6, 9] = model.g[0]
+    E = expm(Ac * 0.01)
+    np.testing.assert_allclose(A[0], E[:6, :6], atol=1e-9)
+    np.testing.assert_allclose(B[0], E[:6, 6:9], atol=1e-9)
+    np.testing.assert_allclose(c[0], E[:6, 9], atol=1e-9)
+    np.testing.assert_allclose(A_inv[0] @ A[0], np.eye(6), atol=1e-9)
+
+
+def test_model_holds_the_fictitious_terms_with_their_signs():
+    """Coriolis in K, centrifugal and Euler in M, apparent acceleration in g (eq. 3.1)."""
+    w = np.array([0.0, 0.0, 2.0])
+    model = platform_model(_tile(w), _tile([0, 0, 0.5]), _tile([1.0, 0, GRAVITY]), None,
+                           CFG.scheduling, True)
+    p, v = np.array([1.0, 0, 0]), np.array([1.0, 0, 0])
+    np.testing.assert_allclose(model.K[0] @ v, -2 * np.cross(w, v))        # -> -y
+    np.testing.assert_allclose(model.M[0] @ p, [4.0, -0.5, 0.0])           # outward, Euler
+    np.testing.assert_allclose(model.g[0], [-1.0, 0.0, -GRAVITY])
+    static = platform_model(_tile(w), _tile([0, 0, 0.5]), _tile([1.0, 0, GRAVITY]), None,
+                            CFG.scheduling, False)
+    assert not np.any(static.M) and not np.any(static.K)
+    np.testing.assert_allclose(static.g[0], [0, 0, -GRAVITY])
+
+
+def _closed_loop(cfg, plant_model, ctrl_model, steps=400, x0=None, p_ref=(1.0, 0.0, 1.5)):
+    mpc = LtvMpc(cfg.mpc, cfg.vehicle)
+    w = _weights(cfg)
+    A, B, c, _ = discretize(plant_model, cfg.mpc.dt)
+    x = np.array([1.0, 0.0, 1.5, 0, 0, 0]) if x0 is None else np.asarray(x0, float)
+    us = []
+    for _ in range(steps):
+        sol = mpc.solve(x, np.array(p_ref), ctrl_model, w)
+        us.append(sol.u0)
+        x = A[0] @ x + B[0] @ sol.u0 + c[0]
+    return x, np.array(us), mpc
+
+
+def test_closed_loop_converges_on_a_rotating_platform_only_with_compensation():
+    omega, alpha, a_app = [0, 0, 1.5], [0, 0, 0], [0.5, 0.0, GRAVITY]
+    plant = platform_model(_tile(omega), _tile(alpha), _tile(a_app), None, CFG.scheduling, True)
+    x, _, mpc = _closed_loop(CFG, plant, plant, x0=[0.6, 0.3, 1.2, 0, 0, 0])
+    assert np.linalg.norm(x[:3] - [1.0, 0.0, 1.5]) < 1e-3
+    assert mpc.fallbacks == 0
+    blind = platform_model(_tile(omega), _tile(alpha), _tile(a_app), None, CFG.scheduling, False)
+    x_blind, _, _ = _closed_loop(CFG, plant, blind)
+    # centrifugal 2.25 m/s^2 and a_app 0.5 m/s^2 uncompensated: a clear steady offset
+    assert np.linalg.norm(x_blind[:3] - [1.0, 0.0, 1.5]) > 0.01
+
+
+def test_constraints_hold_for_a_large_initial_error():
+    model = platform_model(_tile([0, 0, 0]), _tile([0, 0, 0]), _tile([0, 0, GRAVITY]), None,
+                           CFG.scheduling, True)
+    _, us, mpc = _closed_loop(CFG, model, model, steps=100, x0=[-4.0, 5.0, -2.0, 3, -3, 0])
+    u_ref = np.array([0, 0, GRAVITY])
+    tol = 1e-2
+    assert np.all(np.abs(us - u_ref) <= CFG.mpc.u_delta_max + tol)
+    t = np.tan(CFG.vehicle.tilt_max)
+    assert np.all(np.abs(us[:, :2]) <= t * us[:, 2:3] + tol)
+    assert np.all(np.linalg.norm(us, axis=1) <= CFG.vehicle.thrust_max + tol)
+    assert np.all(us[:, 2] >= CFG.vehicle.thrust_min - tol)
+    assert np.max(np.abs(us[0, :2])) > 0.9 * t * us[0, 2]  # the tilt limit is active
+    assert mpc.fallbacks == 0
+
+
+def test_failed_solve_falls_back_to_shifted_previous_and_is_counted():
+    cfg = replace(CFG, **{'mpc.max_iter': 10, 'mpc.eps_abs': 1e-9, 'mpc.eps_rel': 1e-9})
+    model = platform_model(_tile([0, 0, 1]), _tile([0, 0, 0]), _tile([0, 0, GRAVITY]), None,
+                           cfg.scheduling, True)
+    _, us, mpc = _closed_loop(cfg, model, model, steps=20, x0=[-2.0, 2.0, 0.0, 1, -1, 0])
+    assert mpc.fallbacks > 0
+    assert np.all(np.isfinite(us))
+
+
+def test_terminal_weight_is_the_dare_solution():
+    w = _weights()
+    P = terminal_weight(w, 0.01)
+    dt = 0.01
+    A = np.array([[1, dt], [0, 1]])
+    B = np.array([[dt * dt / 2], [dt]])
+    for i in range(3):
+        ref = solve_discrete_are(A, B, np.diag([w.q_pos[i], w.q_vel[i]]), np.array([[w.r[i]]]))
+        np.testing.assert_allclose(P[np.ix_([i, i + 3], [i, i + 3])], ref, rtol=5e-3)
+
+
+@pytest.mark.parametrize('terminal', ['dare', 'table'])
+def test_both_terminal_weights_track(terminal):
+    cfg = replace(CFG, **{'mpc.terminal': terminal})
+    model = platform_model(_tile([0, 0, 0.5]), _tile([0, 0, 0]), _tile([0, 0, GRAVITY]), None,
+                           cfg.scheduling, True)
+    x, _, _ = _closed_loop(cfg, model, model, steps=300, x0=[0.5, 0.5, 1.0, 0, 0, 0])
+    assert np.linalg.norm(x[:3] - [1.0, 0.0, 1.5]) < 5e-3
