@@ -27,6 +27,7 @@ setup(
         'pyyaml>=6.0',
         'matplotlib>=3.7',
         'tqdm>=4.60',
+        'threadpoolctl>=3.0',
     ],
     extras_require={
         'ros': [

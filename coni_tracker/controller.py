@@ -44,7 +44,8 @@ class CgsMpcController:
         self.cfg = cfg
         self.p_ref = np.asarray(p_ref_G, dtype=float)
         self.yaw_ref = float(yaw_ref_G)
-        self.scheduler = GainScheduler(cfg.scheduling, cfg.adaptive_weights)
+        self.scheduler = GainScheduler(cfg.scheduling, cfg.adaptive_weights, cfg.mpc.dt,
+                                       cfg.mpc.terminal)
         self.mpc = LtvMpc(cfg.mpc, cfg.vehicle)
         self.mapper = SetpointMapper(cfg.vehicle, cfg.mpc.dt)
         self.filter = RelativeStateFilter(cfg.relative_filter)

@@ -1,6 +1,8 @@
 """Tracking metrics of section 5.3 (and the settling time of 5.4.2) over recorded runs."""
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 
@@ -21,7 +23,7 @@ def tracking_metrics(t, p_G_A, p_ref_G, u_G, violated, compute_ms, settle_band: 
     compute_ms = np.asarray(compute_ms, dtype=float)
     bounds = [*sorted(e for e in events if t[0] <= e < t[-1]), t[-1] + 1.0]
     settle = 0.0
-    for start, stop in zip(bounds[:-1], bounds[1:]):
+    for start, stop in itertools.pairwise(bounds):
         window = (t >= start) & (t < stop)
         outside = window & (err > settle_band)
         if np.any(outside):

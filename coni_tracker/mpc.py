@@ -15,12 +15,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import osqp
 from scipy import sparse
-from scipy.linalg import solve_discrete_are
 
 from coni_tracker.config import MpcConfig, SchedulingConfig, VehicleConfig
 from coni_tracker.frames import E3, GRAVITY, skew
@@ -85,26 +83,6 @@ def discretize(model: Model, dt: float):
     B = S[:, :, 3:6]
     c = np.einsum('jab,jb->ja', B, model.g)
     return A, B, c, A_inv
-
-
-@lru_cache(maxsize=256)
-def _dare_axis(q_pos: float, q_vel: float, r: float, dt: float) -> np.ndarray:
-    A = np.array([[1.0, dt], [0.0, 1.0]])
-    B = np.array([[dt * dt / 2.0], [dt]])
-    return solve_discrete_are(A, B, np.diag([q_pos, q_vel]), np.array([[r]]))
-
-
-def terminal_weight(weights: Weights, dt: float) -> np.ndarray:
-    """Discrete LQR cost-to-go (scipy DARE) of the nominal point (double integrator per axis).
-
-    Weights are rounded to 3 significant digits so the cache absorbs the slow eq. (3.8) drift.
-    """
-    P = np.zeros((6, 6))
-    for i in range(3):
-        qp, qv, r = (float(f'{w[i]:.3g}') for w in (weights.q_pos, weights.q_vel, weights.r))
-        Pi = _dare_axis(qp, qv, r, dt)
-        P[np.ix_([i, i + 3], [i, i + 3])] = Pi
-    return P
 
 
 @dataclass(frozen=True)
@@ -212,8 +190,7 @@ class LtvMpc:
         x_ref = np.concatenate([p_ref, np.zeros(3)])
         err = free - x_ref
         q = np.concatenate([weights.q_pos, weights.q_vel])
-        P_term = (terminal_weight(weights, cfg.dt) if cfg.terminal == 'dare'
-                  else np.diag(np.concatenate([weights.s_pos, weights.s_vel])))
+        P_term = weights.terminal
         sq = np.sqrt(q)
         Gw = (Gam[:-1] * sq[None, :, None]).reshape(-1, self.nu)
         H = Gw.T @ Gw + Gam[-1].T @ P_term @ Gam[-1]

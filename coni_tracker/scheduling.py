@@ -3,13 +3,18 @@
 The scheduling index eta in [0, 1] grows with non-inertial intensity and estimate uncertainty
 (eq. 3.7); every weight block moves from its Table 4 minimum (eta = 0) to its maximum (eta = 1).
 Since the ratio Q/R falls as eta rises, strong dynamics give a gentler, smoother controller.
-The weights (not eta) are low-pass filtered, as eq. (3.8) states.
+
+Eq. (3.8) low-pass filters Q, R and S. We filter eta itself and evaluate the weights at the
+filtered eta: for weights affine in eta (Q, S; R with r_interp = linear) this is exactly
+eq. (3.8), and it keeps every weight on its Table 4 curve otherwise. It also lets the terminal
+weight, the DARE solution at the nominal point, come from a table over eta computed once.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solve_discrete_are
 
 from coni_tracker.config import SchedulingConfig
 from coni_tracker.frames import E3, GRAVITY
@@ -26,6 +31,8 @@ class Weights:
     s_vel: np.ndarray
     eta: float
     beta_comp: float
+    terminal: np.ndarray
+    """Terminal weight P (6,6) over [p, v]."""
 
 
 def sigmoid(x: float) -> float:
@@ -47,17 +54,42 @@ def intensity(cfg: SchedulingConfig, est: PlatformEstimate, sigma_d: float) -> f
             - cfg.eta_offset)
 
 
-class GainScheduler:
-    """Eta (eq. 3.7), interpolated Table 4 weights, their low-pass (eq. 3.8), beta_comp.
+def lqr_terminal(q_pos, q_vel, r, dt: float) -> np.ndarray:
+    """Discrete LQR cost-to-go (scipy DARE) at the nominal point: a double integrator per axis.
 
-    With `adaptive=False` (variants no_aw, mpc_only) eta is fixed at cfg.fixed_eta.
+    Returns P (6,6) over [p, v] for diagonal weights q_pos, q_vel, r (each (3,)).
+    """
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    B = np.array([[dt * dt / 2.0], [dt]])
+    P = np.zeros((6, 6))
+    for i in range(3):
+        Pi = solve_discrete_are(A, B, np.diag([q_pos[i], q_vel[i]]), np.array([[r[i]]]))
+        P[np.ix_([i, i + 3], [i, i + 3])] = Pi
+    return P
+
+
+class GainScheduler:
+    """Eta (eq. 3.7), its low-pass (eq. 3.8), the Table 4 weights at it, beta_comp.
+
+    With `adaptive=False` (variants no_aw, mpc_only) eta is fixed at cfg.fixed_eta. The
+    terminal weight is the DARE solution (`terminal='dare'`, interpolated in a table over eta
+    with 101 points) or Table 4's S (`terminal='table'`).
     """
 
-    def __init__(self, cfg: SchedulingConfig, adaptive: bool = True):
+    ETA_GRID = np.linspace(0.0, 1.0, 101)
+
+    def __init__(self, cfg: SchedulingConfig, adaptive: bool = True, dt: float = 0.01,
+                 terminal: str = 'dare'):
         self.cfg = cfg
         self.adaptive = adaptive
         self._blocks = {name: (np.array(getattr(cfg, name).min), np.array(getattr(cfg, name).max))
                         for name in ('q_pos', 'q_vel', 'r', 's_pos', 's_vel')}
+        self._terminal_table = None
+        if terminal == 'dare':
+            self._terminal_table = np.array([
+                lqr_terminal(w['q_pos'], w['q_vel'], w['r'], dt)
+                for w in map(self.target, self.ETA_GRID)])
+        self.eta: float | None = None
         self.weights: Weights | None = None
 
     def target(self, eta: float) -> dict[str, np.ndarray]:
@@ -72,18 +104,21 @@ class GainScheduler:
             out[name] = lo + eta * (hi - lo)
         return out
 
+    def terminal(self, eta: float, blocks: dict[str, np.ndarray]) -> np.ndarray:
+        if self._terminal_table is None:
+            return np.diag(np.concatenate([blocks['s_pos'], blocks['s_vel']]))
+        x = eta * (len(self.ETA_GRID) - 1)
+        i = min(int(x), len(self.ETA_GRID) - 2)
+        f = x - i
+        return (1.0 - f) * self._terminal_table[i] + f * self._terminal_table[i + 1]
+
     def update(self, est: PlatformEstimate, sigma_d: float = 0.0) -> Weights:
-        """Advance one control step and return the filtered weights."""
+        """Advance one control step and return the weights at the filtered eta."""
         cfg = self.cfg
         eta = sigmoid(intensity(cfg, est, sigma_d)) if self.adaptive else cfg.fixed_eta
-        target = self.target(eta)
+        self.eta = eta if self.eta is None else (1.0 - cfg.alpha_f) * self.eta + cfg.alpha_f * eta
+        blocks = self.target(self.eta)
         beta = cfg.beta_min + (1.0 - cfg.beta_min) * float(np.clip(est.confidence, 0.0, 1.0))
-        if self.weights is None:
-            blocks, eta_f = target, eta
-        else:
-            a = cfg.alpha_f
-            old = self.weights
-            blocks = {k: (1.0 - a) * getattr(old, k) + a * v for k, v in target.items()}
-            eta_f = (1.0 - a) * old.eta + a * eta
-        self.weights = Weights(eta=eta_f, beta_comp=beta, **blocks)
+        self.weights = Weights(eta=self.eta, beta_comp=beta,
+                               terminal=self.terminal(self.eta, blocks), **blocks)
         return self.weights

@@ -5,7 +5,7 @@ from scipy.linalg import expm, solve_discrete_are
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.frames import E3, GRAVITY
-from coni_tracker.mpc import LtvMpc, discretize, platform_model, terminal_weight
+from coni_tracker.mpc import LtvMpc, discretize, platform_model
 from coni_tracker.params import replace
 from coni_tracker.scheduling import GainScheduler
 from coni_tracker.types import PlatformEstimate
@@ -20,7 +20,8 @@ def _tile(v):
 
 def _weights(cfg=CFG, eta_est=None):
     est = eta_est or PlatformEstimate(0.0, np.zeros(3), np.zeros(3), GRAVITY * E3)
-    return GainScheduler(cfg.scheduling, cfg.adaptive_weights).update(est)
+    return GainScheduler(cfg.scheduling, cfg.adaptive_weights, cfg.mpc.dt,
+                         cfg.mpc.terminal).update(est)
 
 
 def test_discretisation_matches_matrix_exponential():
@@ -105,7 +106,7 @@ def test_failed_solve_falls_back_to_shifted_previous_and_is_counted():
 
 def test_terminal_weight_is_the_dare_solution():
     w = _weights()
-    P = terminal_weight(w, 0.01)
+    P = w.terminal
     dt = 0.01
     A = np.array([[1, dt], [0, 1]])
     B = np.array([[dt * dt / 2], [dt]])
