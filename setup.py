@@ -48,8 +48,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'coni-tracker-eval = coni_tracker.cli.eval:main',
-            'coni-tracker-experiments = coni_tracker.cli.experiments:main',
+            'coni-tracker-eval = coni_tracker.tools.eval:main',
+            'coni-tracker-experiments = coni_tracker.tools.experiments:main',
+            'coni-tracker-config = coni_tracker.tools.config_cli:main',
         ],
     },
 )

@@ -1,0 +1,94 @@
+# coni_tracker controller configuration (coni-tracker-config dump).
+# Every key is optional; omitted keys keep these defaults.
+variant: full  # ablation switch (Table 5) one of ['full', 'no_ukf', 'no_aw', 'no_comp', 'mpc_only']
+preprocess:  # UGV IMU -> platform motion at the G origin (Fig. 2, eq. 2.2).
+  lever_arm: [0.3, 0.0, 0.2]  # IMU position r_G in G [m] range [-10.0, 10.0]
+  mount_rpy: [0.0, 0.0, 0.0]  # IMU mounting rotation R_G_IMU as roll, pitch, yaw [rad] range [-3.1416, 3.1416]
+  alpha_cutoff_hz: 6.0  # first-order cutoff of the gyro derivative (alpha_meas) [Hz] range [0.1, 100.0]
+  gyro_bias: [0.0, 0.0, 0.0]  # known gyro bias (IMU frame) [rad/s] range [-1.0, 1.0]
+  accel_bias: [0.0, 0.0, 0.0]  # known accel bias (IMU frame) [m/s^2] range [-5.0, 5.0]
+  bias_calibration_s: 0.0  # average the gyro over this initial time at rest as bias [s] range [0.0, 60.0]
+  max_gap_s: 0.1  # a sample gap longer than this resets the derivative filter [s] range [0.001, 10.0]
+  lever_arm_in: preprocessor  # where lever-arm compensation happens: before the UKF (paper eq. 2.2) or in the UKF measurement model one of ['preprocessor', 'ukf']
+ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
+  sigma_omega: 0.15  # gyro noise std (5.1.1) [rad/s] range [0.0001, 10.0]
+  sigma_alpha: 0.2  # alpha_meas noise std (5.1.1); the filtered derivative of a noisy gyro is noisier than this: see sigma_alpha_auto [rad/s^2] range [0.0001, 100.0]
+  sigma_alpha_auto: true  # derive the alpha_meas noise from the gyro noise, the sample rate and the derivative cutoff
+  sigma_a: 0.12  # apparent acceleration noise std (5.1.1) [m/s^2] range [0.0001, 10.0]
+  use_alpha_meas: false  # use alpha_meas as a measurement row (eq. 2.1); it is a function of the gyro history, so alpha is estimated from omega alone when off
+  nominal_rate_hz: 200.0  # IMU rate the per-step q_* refer to; Q scales with dt [Hz] range [1.0, 5000.0]
+  reset_gap_s: 1.0  # a measurement gap longer than this re-initialises the filter [s] range [0.01, 100.0]
+  q_omega: 0.001  # process std of omega per step [rad/s] range [0.0, 10.0]
+  q_alpha: 0.15  # alpha random-walk std per step [rad/s^2] range [1e-06, 100.0]
+  q_a: 0.05  # a_app random-walk std per step [m/s^2] range [1e-06, 100.0]
+  sp_alpha: 0.5  # sigma-point spread alpha (Merwe) range [0.001, 1.0]
+  sp_beta: 2.0  # sigma-point beta (2 = Gaussian) range [0.0, 10.0]
+  sp_kappa: 0.0  # sigma-point kappa range [-9.0, 10.0]
+  preview_steps: 2  # N_LA: preview extrapolation (eq. 2.10) [steps] range [0, 50]
+  smoothing_tau: 0.02  # first-order smoothing of the preview [s] range [0.0, 1.0]
+  gamma_p: 0.5  # c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11) range [1e-06, 1000000.0]
+  init_std: [0.5, 2.0, 1.0]  # initial std of omega [rad/s], alpha [rad/s^2], a_app [m/s^2] range [1e-06, 100.0]
+scheduling:  # Continuous gain scheduling (eqs. 3.2-3.3, 3.7-3.8, Table 4).
+  q_pos:  # One diagonal weight block scheduled between its minimum and maximum (Table 4).
+    min: [1800.0, 3500.0, 1800.0]  # range [0.0, 1000000000.0]
+    max: [2800.0, 5500.0, 2800.0]  # range [0.0, 1000000000.0]
+  q_vel:  # One diagonal weight block scheduled between its minimum and maximum (Table 4).
+    min: [150.0, 280.0, 150.0]  # range [0.0, 1000000000.0]
+    max: [450.0, 800.0, 450.0]  # range [0.0, 1000000000.0]
+  r:  # One diagonal weight block scheduled between its minimum and maximum (Table 4).
+    min: [0.003, 0.003, 0.003]  # range [0.0, 1000000000.0]
+    max: [0.35, 0.28, 0.42]  # range [0.0, 1000000000.0]
+  s_pos:  # One diagonal weight block scheduled between its minimum and maximum (Table 4).
+    min: [900.0, 1750.0, 900.0]  # range [0.0, 1000000000.0]
+    max: [1400.0, 2750.0, 1400.0]  # range [0.0, 1000000000.0]
+  s_vel:  # One diagonal weight block scheduled between its minimum and maximum (Table 4).
+    min: [75.0, 140.0, 75.0]  # range [0.0, 1000000000.0]
+    max: [225.0, 400.0, 225.0]  # range [0.0, 1000000000.0]
+  r_scale: 100.0  # multiplies Table 4 R: its R_min gives a ~800 s^-2 position gain that no quadrotor attitude loop can follow range [0.001, 1000000.0]
+  r_interp: geometric  # interpolation of R between min and max (R spans 100x) one of ['linear', 'geometric']
+  kappa_omega: 2.0  # eta gain on |omega| (eq. 3.7) [s/rad] range [0.0, 1000.0]
+  kappa_alpha: 1.0  # eta gain on |alpha| [s^2/rad] range [0.0, 1000.0]
+  kappa_a: 0.5  # eta gain on |a_app - g e3| [s^2/m] range [0.0, 1000.0]
+  kappa_p: 1.0  # eta gain on tr(P_ukf) range [0.0, 1000000.0]
+  kappa_d: 0.0  # eta gain on sigma_d (model mismatch) [s^2/m] range [0.0, 1000.0]
+  eta_offset: 2.0  # sigmoid centre: eta = sig(s - offset) range [-100.0, 100.0]
+  alpha_f: 0.05  # weight low-pass per step (eq. 3.8) range [0.0001, 1.0]
+  fixed_eta: 0.5  # eta used when scheduling is off (no_aw) range [0.0, 1.0]
+  beta_min: 0.8  # lowest overall compensation gain beta_comp range [0.0, 1.0]
+  gamma_cori: 1.0  # Coriolis compensation coefficient (3.3) range [0.0, 1.0]
+  gamma_cent: 1.0  # centrifugal compensation coefficient range [0.0, 1.0]
+  gamma_eul: 1.0  # Euler compensation coefficient range [0.0, 1.0]
+  gamma_app: 1.0  # apparent-acceleration coefficient; applied to a_app - g e3 so that static gravity is always compensated in full range [0.0, 1.0]
+vehicle:  # Physical limits of the UAV and the attitude loop of the setpoint mapping.
+  thrust_min: 2.0  # lowest collective thrust [m/s^2] range [0.0, 100.0]
+  thrust_max: 20.0  # highest collective thrust [m/s^2] range [1.0, 200.0]
+  tilt_max: 0.6  # largest thrust tilt from the G z axis [rad] range [0.05, 1.5]
+  rate_max_rp: 6.0  # roll/pitch rate limit [rad/s] range [0.1, 50.0]
+  rate_max_yaw: 3.0  # yaw rate limit [rad/s] range [0.1, 50.0]
+  k_att_rp: 14.0  # roll/pitch attitude error gain [1/s] range [0.1, 200.0]
+  k_att_yaw: 4.0  # yaw attitude error gain [1/s] range [0.0, 100.0]
+  rate_feedforward: true  # add R_A_G omega_G (eq. 1.9) and the planned thrust-direction rate to the body rates
+mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
+  dt: 0.01  # control period and model step [s] range [0.001, 0.1]
+  horizon: 60  # prediction horizon Np [steps] range [2, 400]
+  control_horizon: 25  # Nc: inputs are held after it [steps] range [1, 400]
+  u_delta_max: 12.0  # |u - u_ref| per axis (5.1.2) [m/s^2] range [0.1, 100.0]
+  terminal: dare  # terminal weight: discrete LQR (DARE) or Table 4 S one of ['dare', 'table']
+  preview: extrapolate  # platform parameters over the horizon: frozen at the N_LA preview or extrapolated with alpha (eq. 2.10) up to preview_time one of ['frozen', 'extrapolate']
+  preview_time: 0.2  # extrapolation stops after this time [s] range [0.0, 5.0]
+  tighten_gain: 1.0  # input bounds shrink by this x the 1-sigma a_app uncertainty range [0.0, 100.0]
+  tighten_max: 3.0  # largest tightening [m/s^2] range [0.0, 50.0]
+  platform_timeout: 0.2  # older platform estimates fall back to static gravity [s] range [0.01, 10.0]
+  state_timeout: 0.1  # older relative states give a hold setpoint (hover, no rates) [s] range [0.01, 10.0]
+  max_iter: 400  # OSQP iteration limit range [10, 100000]
+  eps_abs: 0.0001  # OSQP absolute tolerance range [1e-09, 1.0]
+  eps_rel: 0.0001  # OSQP relative tolerance range [1e-09, 1.0]
+relative_filter:  # Kalman filter of the measured relative state [p, v] with the MPC's model.
+  enabled: true  # filter the relative state (off: use raw measurements)
+  q_pos: 0.002  # process std of p per step [m] range [1e-09, 10.0]
+  q_vel: 0.03  # process std of v per step [m/s] range [1e-09, 10.0]
+  sigma_pos: 0.02  # relative position measurement std [m] range [1e-06, 10.0]
+  sigma_vel: 0.05  # relative velocity measurement std [m/s] range [1e-06, 10.0]
+  disturbance: true  # estimate a residual acceleration d (offset-free MPC): model errors, drag, thrust lag
+  q_dist: 0.02  # random-walk std of d per step [m/s^2] range [1e-09, 10.0]
+  d_max: 3.0  # bound on |d| per axis [m/s^2] range [0.0, 50.0]
