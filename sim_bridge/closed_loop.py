@@ -55,7 +55,7 @@ def run_closed_loop(scenario: Scenario, cfg: ControllerConfig, progress=None) ->
     stack = OnboardStack(cfg, ref.position, ref.yaw)
     ctrl = stack.controller
     dt = cfg.mpc.dt
-    n = int(round(scenario.duration / dt))
+    n = round(scenario.duration / dt)
     rec = {k: [] for k in ('t', 'p_G_A', 'v_G_A', 'p_meas', 'u_G', 'thrust', 'rates', 'eta',
                            'q_pos', 'r', 'beta', 'tighten', 'd_G', 'omega_G', 'omega_est',
                            'alpha_G', 'alpha_est', 'a_app_G', 'a_app_est', 'compute_ms',

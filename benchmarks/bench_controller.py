@@ -1,0 +1,82 @@
+"""Benchmark: per-step compute of the onboard stack and closed-loop speed.
+
+    python benchmarks/bench_controller.py [--scenario high_dynamic] [--repeat 3]
+
+Prints, for the default config (Np = 60): the controller step (preprocess + UKF + scheduling +
+MPC solve + mapping, i.e. everything between two setpoints) median / p99 / max in ms, the split
+into its parts, OSQP iterations, and the realtime factor of a full closed-loop scenario
+(simulator included) on one core.
+"""
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+
+from coni_tracker.runtime import limit_blas_threads
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', default='high_dynamic')
+    p.add_argument('--repeat', type=int, default=3)
+    args = p.parse_args()
+    limit_blas_threads()
+    from coni_tracker.config import ControllerConfig
+    from coni_tracker.controller import OnboardStack
+    from coni_tracker.types import ImuSample
+    from sim_bridge.closed_loop import controller_for, run_closed_loop
+    from sim_bridge.scenario import load_scenario
+    from sim_bridge.simulator import Simulator
+
+    scenario = load_scenario(args.scenario)
+    cfg = controller_for(scenario, ControllerConfig())
+    print(f'machine: {platform.machine()}, python {platform.python_version()}')
+    print(f'scenario {scenario.name}: {scenario.duration} s, Np={cfg.mpc.horizon}, '
+          f'Nc={cfg.mpc.control_horizon}, IMU {scenario.imu.rate:g} Hz')
+
+    # 1. controller compute per step, on a recorded message stream (simulator excluded)
+    sim = Simulator(scenario)
+    steps, sp = [], None
+    msgs = sim.advance(None, 0.0)
+    stack = OnboardStack(cfg, scenario.reference.position, scenario.reference.yaw)
+    for _ in range(int(scenario.duration / cfg.mpc.dt)):
+        steps.append(msgs)
+        for m in msgs:
+            (stack.on_imu if isinstance(m, ImuSample) else stack.on_relative_state)(m)
+        sp = stack.step(sim.t)
+        msgs = sim.advance(sp, cfg.mpc.dt)
+    total, mpc_ms, iters = [], [], []
+    for _ in range(args.repeat):
+        stack = OnboardStack(cfg, scenario.reference.position, scenario.reference.yaw)
+
+        for k, batch in enumerate(steps):
+            t0 = time.perf_counter()
+            for m in batch:
+                (stack.on_imu if isinstance(m, ImuSample) else stack.on_relative_state)(m)
+            stack.step(k * cfg.mpc.dt)
+            total.append(1e3 * (time.perf_counter() - t0))
+            sol = stack.controller.report.solution
+            if sol is not None:
+                mpc_ms.append(sol.solve_ms)
+                iters.append(sol.iterations)
+
+    total = np.array(total[len(steps) // 20:])
+    print(f'controller step [ms]: median {np.median(total):.3f}  p99 '
+          f'{np.percentile(total, 99):.3f}  max {total.max():.3f}  (n={len(total)})')
+    print(f'  of which MPC (model, condense, OSQP): median {np.median(mpc_ms):.3f}  p99 '
+          f'{np.percentile(mpc_ms, 99):.3f}; OSQP iterations median {np.median(iters):.0f} '
+          f'p99 {np.percentile(iters, 99):.0f}')
+
+    # 2. closed loop, simulator included
+    t0 = time.perf_counter()
+    result = run_closed_loop(scenario, ControllerConfig())
+    wall = time.perf_counter() - t0
+    print(f'closed loop {scenario.duration:.0f} s scenario: {wall:.2f} s wall, realtime factor '
+          f'{scenario.duration / wall:.2f}x, rmse {100 * result.metrics["rmse"]:.2f} cm')
+
+
+if __name__ == '__main__':
+    main()

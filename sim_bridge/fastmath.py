@@ -1,0 +1,61 @@
+"""Small vector and quaternion helpers for the simulator's per-sample paths.
+
+At the sizes of the simulator loop (single 3-vectors) `np.cross` and the broadcasting helpers
+of `coni_tracker.frames` cost several microseconds each in call overhead; these do the same
+arithmetic directly. The tests check them against numpy / scipy.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def cross(a, b) -> np.ndarray:
+    """a x b over (..., 3) arrays (broadcasting)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def cross3(a, b) -> np.ndarray:
+    """a x b for two single (3,) vectors."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def quat_mul(a, b) -> np.ndarray:
+    """Hamilton product a (x) b of two single [w, x, y, z] quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw])
+
+
+def quat_conj(q) -> np.ndarray:
+    """Conjugate (inverse of a unit quaternion) [w, -x, -y, -z]."""
+    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_to_rot(q) -> np.ndarray:
+    """Rotation matrix of a single unit [w, x, y, z] quaternion."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def rotvec_to_quat(rotvec) -> np.ndarray:
+    """[w, x, y, z] of the rotation vector (axis * angle), (..., 3) -> (..., 4)."""
+    rotvec = np.asarray(rotvec, dtype=float)
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(angle / 2) / angle, with its Taylor expansion near zero
+    safe = np.where(angle > 1e-8, angle, 1.0)
+    k = np.where(angle > 1e-8, np.sin(half) / safe, 0.5 - angle * angle / 48.0)
+    return np.concatenate([np.cos(half), k * rotvec], axis=-1)
+
+
+__all__ = ['cross', 'cross3', 'quat_conj', 'quat_mul', 'quat_to_rot', 'rotvec_to_quat']

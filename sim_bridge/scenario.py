@@ -1,0 +1,177 @@
+"""Typed simulation scenarios (YAML), built on `coni_tracker.params`.
+
+A scenario fixes the UGV motion (piecewise-constant forward and yaw acceleration plus terrain
+roll/pitch), the sensors (UGV IMU at a lever arm, relative state of the UAV in G) with their
+noise (paper section 2.7, defaults from section 5.1.1 where the paper gives them), the UAV's
+actuator model and the reference of eq. (1.12). Unknown keys and out-of-range values raise
+`ConfigError` naming the dotted key, e.g. `ugv.segments[2].accel`.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from coni_tracker.params import ConfigError, load, load_yaml, param, replace, section
+
+V3 = tuple[float, float, float]
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / 'config' / 'scenarios'
+"""The shipped scenarios in the source tree."""
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """Desired relative state in G, eq. (1.12): hold p_G_A = position, v_G_A = 0, yaw."""
+    position: V3 = param((0.0, 0.0, 1.5), -50.0, 50.0, 'm', 'reference p_G_A (H_ref = z)')
+    yaw: float = param(0.0, -math.pi, math.pi, 'rad', 'reference yaw of A in G')
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One interval of constant forward acceleration and yaw acceleration of the UGV."""
+    duration: float = param(1.0, 0.0, 3600.0, 's', 'length of the segment')
+    accel: float = param(0.0, -20.0, 20.0, 'm/s^2', 'forward acceleration dv/dt')
+    yaw_accel: float = param(0.0, -50.0, 50.0, 'rad/s^2', 'yaw acceleration d^2 psi/dt^2')
+
+
+@dataclass(frozen=True)
+class TerrainConfig:
+    """Terrain-induced attitude: roll = roll*sin(2 pi f t), pitch = pitch*cos(2 pi f t)."""
+    roll: float = param(0.0, 0.0, 0.6, 'rad', 'roll amplitude')
+    pitch: float = param(0.0, 0.0, 0.6, 'rad', 'pitch amplitude')
+    frequency: float = param(0.5, 0.0, 20.0, 'Hz', 'frequency of both (0: constant attitude)')
+
+
+@dataclass(frozen=True)
+class UgvConfig:
+    """UGV motion in W (ENU): horizontal path from speed and yaw, attitude from terrain."""
+    speed: float = param(0.0, -20.0, 20.0, 'm/s', 'initial forward speed')
+    yaw_rate: float = param(0.0, -10.0, 10.0, 'rad/s', 'initial yaw rate')
+    yaw: float = param(0.0, -math.pi, math.pi, 'rad', 'initial heading psi(0)')
+    position: V3 = param((0.0, 0.0, 0.0), -1e4, 1e4, 'm', 'initial p_W_G')
+    segments: tuple[Segment, ...] = param((), doc='applied in order; after the last one the '
+                                                   'speed and yaw rate are held')
+    terrain: TerrainConfig = section(TerrainConfig)
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """UGV IMU: position r_G, mounting and rate (specific force model, paper Fig. 2)."""
+    lever_arm: V3 = param((0.3, 0.0, 0.2), -10.0, 10.0, 'm', 'IMU position r_G in G')
+    mount_rpy: V3 = param((0.0, 0.0, 0.0), -math.pi, math.pi, 'rad',
+                          'IMU mounting rotation R_G_IMU as roll, pitch, yaw')
+    rate: float = param(200.0, 50.0, 1000.0, 'Hz', 'sample rate')
+    gyro_bias: V3 = param((0.0, 0.0, 0.0), -1.0, 1.0, 'rad/s', 'constant gyro bias (IMU frame)')
+    accel_bias: V3 = param((0.0, 0.0, 0.0), -5.0, 5.0, 'm/s^2',
+                           'constant accelerometer bias (IMU frame)')
+
+
+@dataclass(frozen=True)
+class RelativeSensorConfig:
+    """Relative-state measurement of the UAV in G (section 2.7)."""
+    rate: float = param(100.0, 1.0, 1000.0, 'Hz', 'sample rate')
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Gaussian noise standard deviations (section 2.7; gyro/accel from section 5.1.1)."""
+    gyro: float = param(0.15, 0.0, 10.0, 'rad/s', 'gyro white noise (5.1.1 sigma_omega)')
+    accel: float = param(0.12, 0.0, 10.0, 'm/s^2', 'accelerometer white noise (5.1.1 sigma_a)')
+    position: float = param(0.02, 0.0, 10.0, 'm', 'relative position sigma_p')
+    velocity: float = param(0.05, 0.0, 10.0, 'm/s', 'relative velocity sigma_v')
+    attitude: float = param(0.01, 0.0, 1.0, 'rad', 'relative attitude sigma_theta (per axis)')
+    scale: float = param(1.0, 0.0, 100.0, '', 'multiplies all of the above (Table 6 noisy: 4)')
+
+
+@dataclass(frozen=True)
+class UavConfig:
+    """UAV model: mass-normalized thrust and body rates through first-order lags."""
+    tau_rate: float = param(0.03, 0.0, 1.0, 's', 'body-rate lag (0: ideal)')
+    tau_thrust: float = param(0.04, 0.0, 1.0, 's', 'thrust lag (0: ideal)')
+    drag: float = param(0.1, 0.0, 5.0, '1/s', 'linear drag on the world velocity (still air)')
+    thrust_min: float = param(0.0, 0.0, 100.0, 'm/s^2', 'actuator saturation, lower')
+    thrust_max: float = param(25.0, 1.0, 200.0, 'm/s^2', 'actuator saturation, upper')
+    rate_max: float = param(8.0, 0.1, 50.0, 'rad/s', 'per-axis body-rate saturation')
+    physics_rate: float = param(1000.0, 500.0, 20000.0, 'Hz', 'RK4 step rate')
+
+    def validate(self):
+        if self.thrust_min >= self.thrust_max:
+            raise ValueError('thrust_min must be below thrust_max')
+        for name in ('tau_rate', 'tau_thrust'):
+            tau = getattr(self, name)
+            if 0.0 < tau * self.physics_rate < 1.0:
+                raise ValueError(f'{name} {tau} s is shorter than one physics step; '
+                                 'use 0 for an ideal actuator or raise physics_rate')
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulation run."""
+    name: str = param('unnamed', doc='label for logs and plots')
+    duration: float = param(20.0, 0.01, 3600.0, 's', 'simulated time')
+    seed: int = param(0, 0, 2**32 - 1, '', 'seed of all noise streams')
+    reference: ReferenceConfig = section(ReferenceConfig)
+    initial_offset: V3 = param((0.0, 0.0, 0.0), -50.0, 50.0, 'm',
+                               'initial p_G_A minus the reference position')
+    ugv: UgvConfig = section(UgvConfig)
+    imu: ImuConfig = section(ImuConfig)
+    relative: RelativeSensorConfig = section(RelativeSensorConfig)
+    noise: NoiseConfig = section(NoiseConfig)
+    uav: UavConfig = section(UavConfig)
+
+
+def _resolve(path_or_name) -> Path:
+    path = Path(path_or_name)
+    if path.exists() or path.suffix or len(path.parts) > 1:
+        return path
+    for folder in (SCENARIO_DIR, Path(sys.prefix) / 'share' / 'coni_tracker' / 'config'
+                   / 'scenarios'):
+        candidate = folder / f'{path_or_name}.yaml'
+        if candidate.exists():
+            return candidate
+    return path
+
+
+def load_scenario(path, overrides: dict | None = None) -> Scenario:
+    """Load a scenario from a YAML path (or the bare name of a shipped scenario).
+
+    `overrides` maps dotted keys to values, e.g. {'noise.scale': 4.0}; they are validated.
+    """
+    scenario = load_yaml(Scenario, _resolve(path))
+    return replace(scenario, **overrides) if overrides else scenario
+
+
+def from_mapping(mapping: dict) -> Scenario:
+    """Build a scenario from a plain nested mapping (same schema as the YAML)."""
+    return load(Scenario, mapping)
+
+
+def sweep_scenario(base: Scenario, *, r: float, v: float, omega: float, alpha: float = 0.0,
+                   alpha_period: float = 4.0) -> Scenario:
+    """Section 5.2.3 sweep point: constant circular motion at speed v and yaw rate omega.
+
+    r is the horizontal offset of the reference from the G origin: reference.position =
+    [r, 0, H] with H from `base`. With alpha > 0 the yaw acceleration alternates +alpha, -alpha
+    in half-periods of `alpha_period`, so |alpha_G| = alpha throughout while the yaw rate stays
+    within [omega, omega + alpha * alpha_period / 2] (a constant alpha would wind omega up
+    without bound over the run). The terrain of `base` is kept.
+    """
+    if alpha_period <= 0.0:
+        raise ConfigError(f'alpha_period: must be positive, got {alpha_period}')
+    height = base.reference.position[2]
+    if alpha == 0.0:
+        segments = [{'duration': base.duration, 'accel': 0.0, 'yaw_accel': 0.0}]
+    else:
+        n = math.ceil(base.duration / (0.5 * alpha_period))
+        segments = [{'duration': 0.5 * alpha_period, 'accel': 0.0,
+                     'yaw_accel': alpha if i % 2 == 0 else -alpha} for i in range(n)]
+    return replace(base, **{'reference.position': [r, 0.0, height], 'ugv.speed': v,
+                            'ugv.yaw_rate': omega, 'ugv.segments': segments,
+                            'name': f'{base.name}_r{r:g}_v{v:g}_w{omega:g}_a{alpha:g}'})
+
+
+__all__ = ['SCENARIO_DIR', 'ConfigError', 'ImuConfig', 'NoiseConfig', 'ReferenceConfig',
+           'RelativeSensorConfig', 'Scenario', 'Segment', 'TerrainConfig', 'UavConfig', 'UgvConfig',
+           'from_mapping', 'load_scenario', 'sweep_scenario']

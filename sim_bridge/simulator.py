@@ -1,0 +1,197 @@
+"""The closed-loop simulator: UGV, UAV and sensors behind a small control-loop API.
+
+    sim = Simulator(load_scenario('high_dynamic'))
+    msgs = sim.advance(None, 0.0)              # the t = 0 samples (ImuSample, RelativeState)
+    while sim.t < sim.scenario.duration:
+        msgs = sim.advance(controller(msgs), 0.01)   # Setpoint held for 10 ms
+        truth = sim.truth()                    # for evaluation only
+
+Sampling: sensor k of rate f is sampled at exactly t = k / f; every sample time is emitted
+once, by the `advance` call whose interval (t, t + duration] contains it (the first call also
+covers t = 0). The UAV is integrated with RK4 at `uav.physics_rate`, with the steps cut at the
+relative-state sample times so each measurement is of the state at its stamp.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from coni_tracker.frames import G_W, rot_to_quat
+from coni_tracker.types import ImuSample, RelativeState, Setpoint
+from sim_bridge.fastmath import cross3, quat_conj, quat_mul, quat_to_rot
+from sim_bridge.scenario import Scenario
+from sim_bridge.sensors import ImuSensor, RelativeSensor, noise_streams, relative_from_world
+from sim_bridge.uav import UavModel, UavTruth
+from sim_bridge.ugv import UgvTrajectory, UgvTruth
+
+_T_EPS = 1e-9  # s, times closer than this are the same instant
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth at time t: both vehicles in W and the UAV relative to G (eqs. 1.1-1.9).
+
+    p_G_A, v_G_A, a_G_A = d^2 p_G_A / dt^2, q_G_A / R_G_A (A -> G); omega_G, alpha_G, a_app_G:
+    the platform terms of eq. (1.8); u_G = R_G_W (a_W_A - g_W): the UAV's specific force in G
+    (thrust plus drag), the `u` of eq. (1.8) for this simulator's UAV.
+    """
+    t: float
+    ugv: UgvTruth
+    uav: UavTruth
+    p_G_A: np.ndarray
+    v_G_A: np.ndarray
+    a_G_A: np.ndarray
+    q_G_A: np.ndarray
+    R_G_A: np.ndarray
+    omega_G: np.ndarray
+    alpha_G: np.ndarray
+    a_app_G: np.ndarray
+    u_G: np.ndarray
+
+
+def trim_state(ugv: UgvTruth, p_G_A, yaw_G: float, drag: float):
+    """UAV world state that holds p_G_A with v_G_A = 0, a_G_A = 0 (eq. 1.3) right now.
+
+    Returns (p_W_A, v_W_A, R_W_A, thrust, omega_A): thrust along the required specific force,
+    heading `yaw_G` relative to G, and the body rate R_A_G omega_G that holds the relative
+    attitude (eq. 1.9).
+    """
+    R_W_G, omega_G = ugv.R_W_G, ugv.omega_G
+    p_G_A = np.asarray(p_G_A, dtype=float)
+    p_W_A = ugv.p_W_G + R_W_G @ p_G_A
+    v_W_A = ugv.v_W_G + R_W_G @ np.cross(omega_G, p_G_A)
+    a_W_A = ugv.a_W_G + R_W_G @ (np.cross(ugv.alpha_G, p_G_A)
+                                 + np.cross(omega_G, np.cross(omega_G, p_G_A)))
+    f_W = a_W_A - G_W + drag * v_W_A
+    thrust = float(np.linalg.norm(f_W))
+    z = f_W / thrust if thrust > 1e-6 else R_W_G[:, 2]
+    x_des = R_W_G @ np.array([math.cos(yaw_G), math.sin(yaw_G), 0.0])
+    x = x_des - (x_des @ z) * z
+    if np.linalg.norm(x) < 1e-6:  # heading along the thrust axis: any perpendicular will do
+        x = np.cross(R_W_G[:, 1], z)
+    x /= np.linalg.norm(x)
+    R_W_A = np.column_stack([x, np.cross(z, x), z])
+    omega_A = R_W_A.T @ R_W_G @ omega_G
+    return p_W_A, v_W_A, R_W_A, thrust, omega_A
+
+
+class Simulator:
+    """Simulates one `Scenario`; the controller sees only `advance`'s messages and `t`."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.ugv = UgvTrajectory(scenario.ugv)
+        """The UGV's analytic trajectory (truth; tests and plots may query it at any time)."""
+        rng = noise_streams(scenario.seed)
+        n = scenario.noise
+        s = n.scale
+        self.imu = ImuSensor(scenario.imu, s * n.gyro, s * n.accel, rng['gyro'], rng['accel'])
+        self.relative_sensor = RelativeSensor(s * n.position, s * n.velocity, s * n.attitude,
+                                              rng['position'], rng['velocity'], rng['attitude'])
+        ref = scenario.reference
+        p_G_A0 = np.add(ref.position, scenario.initial_offset)
+        u = scenario.uav
+        p, v, R, thrust, omega = trim_state(self.ugv.state(0.0), p_G_A0, ref.yaw, u.drag)
+        thrust = min(max(thrust, u.thrust_min), u.thrust_max)
+        omega = np.clip(omega, -u.rate_max, u.rate_max)
+        self.uav = UavModel(u, p, v, rot_to_quat(R), omega, thrust)
+        self.hover_setpoint = Setpoint(t=0.0, thrust=thrust, rates_A=omega)
+        """The initial command (trim thrust, attitude-holding rates, within the actuator
+        limits), active until the first setpoint."""
+        self._t = 0.0
+        self._dt = 1.0 / scenario.uav.physics_rate
+        self._next_imu = 0
+        self._next_rel = 0
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s]."""
+        return self._t
+
+    def advance(self, setpoint: Setpoint | None, duration: float
+                ) -> list[ImuSample | RelativeState]:
+        """Hold `setpoint` (None: keep the previous one) for `duration` s; return the messages.
+
+        The messages are all sensor samples with stamps in (t, t + duration] (the first call
+        also [0]), sorted by time (IMU first at equal stamps); setpoint.t is not used.
+        """
+        if duration < 0.0 or not math.isfinite(duration):
+            raise ValueError(f'duration must be finite and >= 0, got {duration}')
+        if setpoint is not None:
+            self.uav.set_command(setpoint.thrust, np.asarray(setpoint.rates_A, dtype=float))
+        t_end = self._t + duration
+        imu_rate, rel_rate = self.scenario.imu.rate, self.scenario.relative.rate
+
+        last_imu = math.floor((t_end + _T_EPS) * imu_rate)
+        last_rel = math.floor((t_end + _T_EPS) * rel_rate)
+        imu_times = np.arange(self._next_imu, last_imu + 1) / imu_rate
+        rel_times = np.arange(self._next_rel, last_rel + 1) / rel_rate
+        self._next_imu = max(self._next_imu, last_imu + 1)
+        self._next_rel = max(self._next_rel, last_rel + 1)
+        # one vectorised evaluation of the UGV kinematics for all sample times
+        n_imu = len(imu_times)
+        kin = self.ugv.kinematics(np.concatenate([imu_times, rel_times]))
+        imu_msgs = self.imu.sample(_take(kin, slice(0, n_imu))) if n_imu else []
+        rel_msgs = []
+        for j, t_k in enumerate(rel_times):
+            t_k = float(t_k)
+            self._integrate_to(min(t_k, t_end))
+            p, v, q, _ = self._relative_truth(t_k, _take(kin, n_imu + j))
+            rel_msgs.append(self.relative_sensor.measure(t_k, p, v, q))
+        self._integrate_to(t_end)
+        self._t = t_end
+
+        if not rel_msgs:
+            return imu_msgs
+        if not imu_msgs:
+            return rel_msgs
+        merged = [(m.t, 0, i) for i, m in enumerate(imu_msgs)]
+        merged += [(m.t, 1, i) for i, m in enumerate(rel_msgs)]
+        merged.sort()
+        return [(imu_msgs, rel_msgs)[kind][i] for _, kind, i in merged]
+
+    def _integrate_to(self, t_target: float) -> None:
+        while t_target - self._t > _T_EPS:
+            h = t_target - self._t
+            if h > self._dt * (1.0 + 1e-6):
+                h = self._dt
+                self.uav.step(h)
+                self._t += h
+            else:
+                self.uav.step(h)
+                self._t = t_target
+
+    def _relative_truth(self, t: float, ugv: UgvTruth):
+        """(p_G_A, v_G_A, q_G_A, R_G_A) from world truth, eqs. (1.1)-(1.2); ugv at time t."""
+        p_W_A, v_W_A, q_W_A = self.uav.pose()
+        p, v, R_G_A = relative_from_world(self.ugv.position(t), ugv.v_W_G, ugv.R_W_G,
+                                          ugv.omega_G, p_W_A, v_W_A, quat_to_rot(q_W_A))
+        q_G_A = quat_mul(quat_conj(ugv.q_W_G), q_W_A)
+        if q_G_A[0] < 0.0:
+            q_G_A = -q_G_A
+        return p, v, q_G_A, R_G_A
+
+    def truth(self) -> Truth:
+        """Ground truth at the current time (for evaluation; a controller must not use it)."""
+        t = self._t
+        ugv = self.ugv.state(t)
+        uav = self.uav.truth()
+        p_G_A, v_G_A, q_G_A, R_G_A = self._relative_truth(t, ugv)
+        R_G_W = ugv.R_W_G.T
+        w, al = ugv.omega_G, ugv.alpha_G
+        # eq. (1.3) solved for a_G_A
+        a_G_A = (R_G_W @ (uav.a_W_A - ugv.a_W_G) - 2.0 * cross3(w, v_G_A)
+                 - cross3(al, p_G_A) - cross3(w, cross3(w, p_G_A)))
+        return Truth(t=t, ugv=ugv, uav=uav, p_G_A=p_G_A, v_G_A=v_G_A, a_G_A=a_G_A,
+                     q_G_A=q_G_A, R_G_A=R_G_A, omega_G=w, alpha_G=al, a_app_G=ugv.a_app_G,
+                     u_G=R_G_W @ (uav.a_W_A - G_W))
+
+
+def _take(kin: UgvTruth, index) -> UgvTruth:
+    """One sample (int) or a slice of a batch of UGV kinematics."""
+    return UgvTruth(**{k: v[index] for k, v in kin.__dict__.items()})
+
+
+__all__ = ['Simulator', 'Truth', 'trim_state']
