@@ -15,18 +15,18 @@ ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
   sigma_alpha: 0.2  # alpha_meas noise std (5.1.1); the filtered derivative of a noisy gyro is noisier than this: see sigma_alpha_auto [rad/s^2] range [0.0001, 100.0]
   sigma_alpha_auto: true  # derive the alpha_meas noise from the gyro noise, the sample rate and the derivative cutoff
   sigma_a: 0.12  # apparent acceleration noise std (5.1.1) [m/s^2] range [0.0001, 10.0]
-  use_alpha_meas: false  # use alpha_meas as a measurement row (eq. 2.1); it is a function of the gyro history, so alpha is estimated from omega alone when off
+  use_alpha_meas: true  # alpha_meas row in z (eq. 2.1). It is a function of the gyro history: at the auto std it changes the estimate by <2%, at 0.2 it ruins it; it is needed with lever_arm_in=preprocessor (R cross term)
   nominal_rate_hz: 200.0  # IMU rate the per-step q_* refer to; Q scales with dt [Hz] range [1.0, 5000.0]
   reset_gap_s: 1.0  # a measurement gap longer than this re-initialises the filter [s] range [0.01, 100.0]
-  q_omega: 0.001  # process std of omega per step [rad/s] range [0.0, 10.0]
-  q_alpha: 0.15  # alpha random-walk std per step [rad/s^2] range [1e-06, 100.0]
-  q_a: 0.05  # a_app random-walk std per step [m/s^2] range [1e-06, 100.0]
-  sp_alpha: 0.5  # sigma-point spread alpha (Merwe) range [0.001, 1.0]
+  q_omega: 0.001  # process std of omega per nominal step, beyond alpha integration [rad/s] range [0.0, 10.0]
+  q_alpha: 0.08  # alpha random-walk std per nominal step (tuned: RMSE optimum 0.08-0.10 for 2 rad/s^2 steps and 2 rad/s yaw at 200 Hz) [rad/s^2] range [1e-06, 100.0]
+  q_a: 0.08  # a_app random-walk std per nominal step (tuned: optimum 0.06-0.08 for 2.5 m/s^2 steps with 5-200 ms ramps) [m/s^2] range [1e-06, 100.0]
+  sp_alpha: 1.0  # sigma-point spread alpha (Merwe); 1 with kappa 0 gives non-negative weights (Wc0 = 2) range [0.001, 1.0]
   sp_beta: 2.0  # sigma-point beta (2 = Gaussian) range [0.0, 10.0]
   sp_kappa: 0.0  # sigma-point kappa range [-9.0, 10.0]
   preview_steps: 2  # N_LA: preview extrapolation (eq. 2.10) [steps] range [0, 50]
   smoothing_tau: 0.02  # first-order smoothing of the preview [s] range [0.0, 1.0]
-  gamma_p: 0.5  # c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11) range [1e-06, 1000000.0]
+  gamma_p: 2.0  # c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11); steady tr(P) is ~0.5 (alpha block), c ~ 0.8 range [1e-06, 1000000.0]
   init_std: [0.5, 2.0, 1.0]  # initial std of omega [rad/s], alpha [rad/s^2], a_app [m/s^2] range [1e-06, 100.0]
 scheduling:  # Continuous gain scheduling (eqs. 3.2-3.3, 3.7-3.8, Table 4).
   q_pos:  # One diagonal weight block scheduled between its minimum and maximum (Table 4).

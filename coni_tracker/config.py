@@ -50,22 +50,30 @@ class UkfConfig:
     sigma_alpha_auto: bool = param(True, doc='derive the alpha_meas noise from the gyro noise, '
                                               'the sample rate and the derivative cutoff')
     sigma_a: float = param(0.12, 1e-4, 10.0, 'm/s^2', 'apparent acceleration noise std (5.1.1)')
-    use_alpha_meas: bool = param(False, doc='use alpha_meas as a measurement row (eq. 2.1); '
-                                             'it is a function of the gyro history, so alpha '
-                                             'is estimated from omega alone when off')
+    use_alpha_meas: bool = param(True, doc='alpha_meas row in z (eq. 2.1). It is a function of '
+                                             'the gyro history: at the auto std it changes the '
+                                             'estimate by <2%, at 0.2 it ruins it; it is needed '
+                                             'with lever_arm_in=preprocessor (R cross term)')
     nominal_rate_hz: float = param(200.0, 1.0, 5000.0, 'Hz',
                                    'IMU rate the per-step q_* refer to; Q scales with dt')
     reset_gap_s: float = param(1.0, 0.01, 100.0, 's',
                                'a measurement gap longer than this re-initialises the filter')
-    q_omega: float = param(1e-3, 0.0, 10.0, 'rad/s', 'process std of omega per step')
-    q_alpha: float = param(0.15, 1e-6, 100.0, 'rad/s^2', 'alpha random-walk std per step')
-    q_a: float = param(0.05, 1e-6, 100.0, 'm/s^2', 'a_app random-walk std per step')
-    sp_alpha: float = param(0.5, 1e-3, 1.0, '', 'sigma-point spread alpha (Merwe)')
+    q_omega: float = param(1e-3, 0.0, 10.0, 'rad/s', 'process std of omega per nominal step, '
+                                                     'beyond alpha integration')
+    q_alpha: float = param(0.08, 1e-6, 100.0, 'rad/s^2',
+                           'alpha random-walk std per nominal step (tuned: RMSE optimum '
+                           '0.08-0.10 for 2 rad/s^2 steps and 2 rad/s yaw at 200 Hz)')
+    q_a: float = param(0.08, 1e-6, 100.0, 'm/s^2',
+                       'a_app random-walk std per nominal step (tuned: optimum 0.06-0.08 '
+                       'for 2.5 m/s^2 steps with 5-200 ms ramps)')
+    sp_alpha: float = param(1.0, 1e-3, 1.0, '', 'sigma-point spread alpha (Merwe); 1 with '
+                                                'kappa 0 gives non-negative weights (Wc0 = 2)')
     sp_beta: float = param(2.0, 0.0, 10.0, '', 'sigma-point beta (2 = Gaussian)')
     sp_kappa: float = param(0.0, -9.0, 10.0, '', 'sigma-point kappa')
     preview_steps: int = param(2, 0, 50, 'steps', 'N_LA: preview extrapolation (eq. 2.10)')
     smoothing_tau: float = param(0.02, 0.0, 1.0, 's', 'first-order smoothing of the preview')
-    gamma_p: float = param(0.5, 1e-6, 1e6, '', 'c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11)')
+    gamma_p: float = param(2.0, 1e-6, 1e6, '', 'c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11); '
+                                              'steady tr(P) is ~0.5 (alpha block), c ~ 0.8')
     init_std: V3 = param((0.5, 2.0, 1.0), 1e-6, 100.0, '',
                          'initial std of omega [rad/s], alpha [rad/s^2], a_app [m/s^2]')
 

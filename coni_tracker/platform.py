@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from coni_tracker.config import ControllerConfig
-from coni_tracker.preprocessing import ImuPreprocessor
+from coni_tracker.preprocessing import ImuPreprocessor, alpha_meas_noise_std
 from coni_tracker.types import ImuSample, PlatformEstimate, PlatformMeasurement
 from coni_tracker.ukf import PlatformUkf
 
@@ -21,12 +21,13 @@ class PlatformPipeline:
         self.cfg = cfg
         pre = cfg.preprocess
         self.preprocessor = ImuPreprocessor(pre)
-        self.ukf = (PlatformUkf(cfg.ukf, np.array(pre.lever_arm),
-                                lever_arm_in_ukf=pre.lever_arm_in == 'ukf')
-                    if cfg.use_ukf else None)
+        self.ukf = PlatformUkf.from_config(pre, cfg.ukf) if cfg.use_ukf else None
         self.last: PlatformMeasurement | None = None
         u = cfg.ukf
-        self._raw_P = np.diag([u.sigma_omega ** 2] * 3 + [u.sigma_alpha ** 2] * 3
+        sigma_alpha = (alpha_meas_noise_std(u.sigma_omega, 1.0 / u.nominal_rate_hz,
+                                            pre.alpha_cutoff_hz)
+                       if u.sigma_alpha_auto else u.sigma_alpha)
+        self._raw_P = np.diag([u.sigma_omega ** 2] * 3 + [sigma_alpha ** 2] * 3
                               + [u.sigma_a ** 2] * 3)
 
     def on_imu(self, sample: ImuSample) -> PlatformMeasurement | None:

@@ -38,12 +38,19 @@ class RunResult:
 
 
 def event_times(scenario: Scenario) -> list[float]:
-    """Start times of the UGV's segments (acceleration or yaw-acceleration steps)."""
-    t, out = 0.0, []
+    """Times at which the UGV's forward or yaw acceleration steps (segment changes).
+
+    The held state after the last segment counts as zero acceleration; t = 0 is an event only
+    when the first segment accelerates.
+    """
+    t, prev, out = 0.0, (0.0, 0.0), []
     for seg in scenario.ugv.segments:
-        out.append(t)
+        if (seg.accel, seg.yaw_accel) != prev:
+            out.append(t)
+        prev = (seg.accel, seg.yaw_accel)
         t += seg.duration
-    out.append(t)
+    if prev != (0.0, 0.0):
+        out.append(t)
     return out
 
 

@@ -1,0 +1,358 @@
+"""Platform UKF over x = [omega_G, alpha_G, a_app_G] (paper section 3, eqs. 2.1-2.11).
+
+Built on filterpy's `UnscentedKalmanFilter` with `MerweScaledSigmaPoints` (eqs. 2.6-2.9); the
+square root handed to the sigma points repairs a covariance that is not positive definite.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from coni_tracker.config import PreprocessConfig, UkfConfig
+from coni_tracker.frames import skew
+from coni_tracker.preprocessing import alpha_meas_noise_std, compensation
+from coni_tracker.types import PlatformEstimate, PlatformMeasurement
+
+DIM_X = 9
+I3 = np.eye(3)
+
+
+def process_model(x, dt: float) -> np.ndarray:
+    """Eq. (2.4): omega += alpha dt; alpha and a_app are random walks (their mean is held)."""
+    x = np.asarray(x, dtype=float)
+    out = x.copy()
+    out[0:3] += x[3:6] * dt
+    return out
+
+
+def transition_matrix(dt: float) -> np.ndarray:
+    """F of eq. (2.4) (the process model is linear): x_{k+1} = F x_k."""
+    F = np.eye(DIM_X)
+    F[0:3, 3:6] = dt * I3
+    return F
+
+
+def process_noise(dt: float, q_omega: float, q_alpha: float, q_a: float,
+                  dt_nominal: float) -> np.ndarray:
+    """Q(dt) of eqs. (2.4)-(2.5) for an arbitrary interval dt.
+
+    The q_* are per-step stds at the nominal interval dt_nominal; they define white-noise
+    densities q^2 / dt_nominal driving omega' = alpha + w_omega, alpha' = w_alpha,
+    a_app' = w_a. The exact discretisation over dt (the constant-acceleration model's Q) is
+
+        Q_ww = (q_omega^2 dt + q_alpha^2 dt^3 / 3) / dt_n,   Q_wa = q_alpha^2 dt^2 / (2 dt_n),
+        Q_aa(alpha) = q_alpha^2 dt / dt_n,                    Q_aa(a_app) = q_a^2 dt / dt_n,
+
+    so the random walks' variance grows linearly with time whatever the sample intervals, and
+    at dt = dt_nominal the alpha and a_app blocks are exactly q_alpha^2 I and q_a^2 I.
+    """
+    s = dt / dt_nominal
+    Q = np.zeros((DIM_X, DIM_X))
+    Q[0:3, 0:3] = (q_omega ** 2 * s + q_alpha ** 2 * s * dt ** 2 / 3.0) * I3
+    Q[0:3, 3:6] = Q[3:6, 0:3] = 0.5 * q_alpha ** 2 * s * dt * I3
+    Q[3:6, 3:6] = q_alpha ** 2 * s * I3
+    Q[6:9, 6:9] = q_a ** 2 * s * I3
+    return Q
+
+
+def measurement_noise(sigma_omega: float, sigma_alpha: float, sigma_a: float,
+                      r_G=None, alpha_row: bool = True) -> np.ndarray:
+    """R of eqs. (2.3), (2.5) for z = [omega_meas, (alpha_meas), a_app_meas or f_imu_G].
+
+    Diagonal (sigma_omega^2, sigma_alpha^2, sigma_a^2) when the lever arm is handled in h(x)
+    (r_G None). When a_app_meas was compensated before the filter (eq. 2.2, r_G given), its
+    noise is v_a = v_f - v_alpha x r_G = v_f + [r_G x] v_alpha: the alpha_meas noise enters
+    a_app_meas, so R gets the off-diagonal block [r x] Sigma_alpha (paper 3.5: 'small
+    off-diagonal terms can be added to R') and R_aa = sigma_a^2 I + [r x] Sigma_alpha [r x]'.
+    With that block the H = I filter is the linear change of variables of the one with
+    h(x) = a_app + alpha x r: for the tangential term the two lever-arm placements are the
+    same filter (the centripetal term differs: low-passed gyro vs the state's omega). Without
+    an alpha_meas row the block cannot be represented and only R_aa is inflated (measured:
+    a_app RMSE 0.23 instead of 0.13-0.14 m/s^2 at r = (0.3, 0, 0.2) m).
+    """
+    A = skew(np.zeros(3) if r_G is None else np.asarray(r_G, dtype=float))
+    S_alpha = sigma_alpha ** 2 * I3
+    R_aa = sigma_a ** 2 * I3 + A @ S_alpha @ A.T
+    if not alpha_row:
+        return scipy.linalg.block_diag(sigma_omega ** 2 * I3, R_aa)
+    R = scipy.linalg.block_diag(sigma_omega ** 2 * I3, S_alpha, R_aa)
+    R[6:9, 3:6] = A @ S_alpha
+    R[3:6, 6:9] = (A @ S_alpha).T
+    return R
+
+
+def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
+    """Nearest symmetric positive definite matrix to A (paper 3.4, 'nearest-SPD correction').
+
+    Higham (1988): the nearest symmetric positive semidefinite matrix in the Frobenius norm is
+    the symmetric part B = (A + A') / 2 with its negative eigenvalues set to zero. Eigenvalues
+    are floored at max(floor, 1e-9 max|lambda|) instead, so that Cholesky succeeds.
+    """
+    A = np.asarray(A, dtype=float)
+    lam, V = np.linalg.eigh(0.5 * (A + A.T))
+    lo = max(floor, 1e-9 * float(np.max(np.abs(lam))))
+    out = (V * np.maximum(lam, lo)) @ V.T
+    return 0.5 * (out + out.T)
+
+
+def confidence(P, gamma_p: float) -> float:
+    """Eq. (2.11): c_ukf = 1 / (1 + tr(P) / gamma_p), in (0, 1]."""
+    return 1.0 / (1.0 + float(np.trace(P)) / gamma_p)
+
+
+class PlatformUkf:
+    """UKF of the UGV's omega_G, alpha_G, a_app_G with an N-step preview for the MPC.
+
+    Process (eq. 2.4) over the actual interval between measurements, Q from
+    `process_noise` (per-step q_* at cfg.nominal_rate_hz, scaled exactly with dt).
+
+    Measurement (eqs. 2.1-2.3), rows chosen by the switches:
+      * lever_arm_in_ukf False (paper): z = [omega_meas, alpha_meas, a_app_meas], h(x) = x
+        (H = I, eq. 2.3), a_app_meas compensated by `ImuPreprocessor` (eq. 2.2). R then has
+        the alpha_meas x r_G cross block (`measurement_noise`); with it both placements give
+        the same estimate (measured: a_app RMSE within 2%);
+      * lever_arm_in_ukf True: z = [omega_meas, alpha_meas, f_imu_G] with
+        h(x) = [omega, alpha, a_app + alpha x r_G + omega x (omega x r_G)] (Fig. 2 inverted);
+      * cfg.use_alpha_meas False drops the alpha_meas row: alpha is then observed through the
+        gyro and omega' = alpha only.
+
+    alpha_meas is the filtered derivative of the same gyro samples: a deterministic function
+    of the omega_meas history whose noise is 0.96-correlated with the current gyro noise and
+    has no DC content. It carries no information beyond omega_meas. Weighted with its true
+    std (sigma_alpha_auto, ~5.4 rad/s^2 at 200 Hz / 6 Hz) it changes the estimate by < 2%
+    (measured); weighted with the paper's 0.2 rad/s^2 it is trusted as if independent: the
+    alpha error grows 5-7x while tr(P) shrinks 8x (c_ukf reports 0.97). The row is kept by
+    default because the preprocessor placement needs it for the cross block.
+
+    Attributes:
+        x: (9,) state [omega_G rad/s, alpha_G rad/s^2, a_app_G m/s^2] (eq. 2.1).
+        P: (9, 9) state covariance.
+        Q: (9, 9) process noise of the last prediction (`process_noise`).
+        R: (m, m) measurement noise, m = 9 or 6 (`measurement_noise`: diagonal sigma_omega^2,
+            sigma_alpha^2, sigma_a^2, plus the lever-arm cross block in the paper placement).
+        sigma_alpha: alpha_meas std used in R (`alpha_meas_noise_std` when sigma_alpha_auto).
+        r_G: (3,) IMU lever arm in G [m].
+        t: filter time [s] (time of x, P); t_meas: time of the last measurement.
+        updates, rejected, resets, repairs: counters (accepted measurements, refused ones,
+            re-initialisations after a gap > reset_gap_s, nearest-SPD repairs of P).
+        kf: the underlying filterpy `UnscentedKalmanFilter`.
+    """
+
+    def __init__(self, cfg: UkfConfig, lever_arm_G, lever_arm_in_ukf: bool = False, *,
+                 alpha_cutoff_hz: float | None = None):
+        """lever_arm_G: IMU position r_G [m] (the preprocessor's lever_arm); alpha_cutoff_hz:
+        the preprocessor's derivative cutoff, for sigma_alpha_auto (default: the
+        `PreprocessConfig` default). `from_config` takes both from a PreprocessConfig."""
+        self.cfg = cfg
+        self.r_G = np.asarray(lever_arm_G, dtype=float).reshape(3)
+        self.lever_arm_in_ukf = bool(lever_arm_in_ukf)
+        self._r = tuple(float(v) for v in self.r_G)
+        self.dt_nominal = 1.0 / cfg.nominal_rate_hz
+        if alpha_cutoff_hz is None:
+            alpha_cutoff_hz = PreprocessConfig().alpha_cutoff_hz
+        self.alpha_cutoff_hz = float(alpha_cutoff_hz)
+        self.sigma_alpha = (alpha_meas_noise_std(cfg.sigma_omega, self.dt_nominal,
+                                                 self.alpha_cutoff_hz)
+                            if cfg.sigma_alpha_auto else cfg.sigma_alpha)
+        self._alpha_row = bool(cfg.use_alpha_meas)
+        R = measurement_noise(cfg.sigma_omega, self.sigma_alpha, cfg.sigma_a,
+                              None if self.lever_arm_in_ukf else self.r_G, self._alpha_row)
+        self.points = MerweScaledSigmaPoints(DIM_X, alpha=cfg.sp_alpha, beta=cfg.sp_beta,
+                                             kappa=cfg.sp_kappa, sqrt_method=self._sqrt)
+        self.kf = UnscentedKalmanFilter(dim_x=DIM_X, dim_z=R.shape[0], dt=self.dt_nominal,
+                                        hx=self._hx, fx=process_model, points=self.points)
+        self.kf.R = R
+        self.kf.Q = process_noise(self.dt_nominal, cfg.q_omega, cfg.q_alpha, cfg.q_a,
+                                  self.dt_nominal)
+        self.t: float | None = None
+        self.t_meas: float | None = None
+        self.updates = 0
+        self.rejected = 0
+        self.resets = 0
+        self.repairs = 0
+        self._smooth = None           # (t, steps, dt, (9,) smoothed preview)
+
+    @classmethod
+    def from_config(cls, preprocess: PreprocessConfig, cfg: UkfConfig) -> PlatformUkf:
+        """The UKF matching an `ImuPreprocessor(preprocess)`: its lever arm, its placement
+        switch (lever_arm_in) and its derivative cutoff."""
+        return cls(cfg, preprocess.lever_arm, preprocess.lever_arm_in == 'ukf',
+                   alpha_cutoff_hz=preprocess.alpha_cutoff_hz)
+
+    # -- textbook symbols ----------------------------------------------------------------
+    @property
+    def x(self) -> np.ndarray:
+        return self.kf.x
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.kf.P
+
+    @property
+    def Q(self) -> np.ndarray:
+        return self.kf.Q
+
+    @property
+    def R(self) -> np.ndarray:
+        return self.kf.R
+
+    @property
+    def initialised(self) -> bool:
+        return self.t is not None
+
+    # -- model ---------------------------------------------------------------------------
+    def _hx(self, x) -> np.ndarray:
+        """h(x): eq. (2.3) (H = I), or the lever-arm model at the IMU (Fig. 2):
+        f_imu_G = a_app + alpha x r_G + omega x (omega x r_G) (scalar code: it runs for every
+        sigma point)."""
+        w0, w1, w2, e0, e1, e2, a0, a1, a2 = x.tolist()
+        if self.lever_arm_in_ukf:
+            r0, r1, r2 = self._r
+            t0, t1, t2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
+            a0 += e1 * r2 - e2 * r1 + w1 * t2 - w2 * t1
+            a1 += e2 * r0 - e0 * r2 + w2 * t0 - w0 * t2
+            a2 += e0 * r1 - e1 * r0 + w0 * t1 - w1 * t0
+        if self._alpha_row:
+            return np.array([w0, w1, w2, e0, e1, e2, a0, a1, a2])
+        return np.array([w0, w1, w2, a0, a1, a2])
+
+    def _z(self, meas: PlatformMeasurement) -> np.ndarray:
+        acc = meas.f_imu_G if self.lever_arm_in_ukf else meas.a_app_G
+        parts = [meas.omega_G] + ([meas.alpha_G] if self._alpha_row else []) + [acc]
+        return np.concatenate([np.asarray(p, dtype=float).reshape(3) for p in parts])
+
+    # -- numerics ------------------------------------------------------------------------
+    def _sqrt(self, M) -> np.ndarray:
+        """Upper Cholesky factor for the sigma points (eq. 2.6); repairs M if it is not SPD."""
+        try:
+            return scipy.linalg.cholesky(M, lower=False)
+        except (np.linalg.LinAlgError, ValueError):
+            self.repairs += 1
+            return scipy.linalg.cholesky(nearest_spd(M), lower=False)
+
+    def _ensure_spd(self) -> bool:
+        """Symmetrise P; replace it by `nearest_spd` if Cholesky fails. True if repaired."""
+        P = 0.5 * (self.kf.P + self.kf.P.T)
+        try:
+            scipy.linalg.cholesky(P, lower=False)
+            self.kf.P = P
+            return False
+        except (np.linalg.LinAlgError, ValueError):
+            self.repairs += 1
+            self.kf.P = nearest_spd(P)
+            return True
+
+    # -- filter --------------------------------------------------------------------------
+    def initialise(self, meas: PlatformMeasurement) -> None:
+        """State from one measurement: omega = omega_meas, alpha = 0, a_app = f_imu_G -
+        omega x (omega x r_G); P = diag(init_std^2). alpha_meas (std ~5 rad/s^2) is not used:
+        alpha = 0 with init_std[1] = 2 rad/s^2 is the better prior, for alpha and for the
+        tangential term (alpha_meas x r would put its noise into a_app)."""
+        omega = np.asarray(meas.omega_G, dtype=float)
+        alpha = np.zeros(3)
+        a_app = np.asarray(meas.f_imu_G, dtype=float) - compensation(omega, alpha, self.r_G)
+        self.kf.x = np.concatenate([omega, alpha, a_app])
+        s_w, s_al, s_a = self.cfg.init_std
+        self.kf.P = np.diag([s_w ** 2] * 3 + [s_al ** 2] * 3 + [s_a ** 2] * 3)
+        self.t = self.t_meas = float(meas.t)
+        self._smooth = None
+
+    def predict(self, t: float) -> None:
+        """Time update (eqs. 2.4, 2.8) from the filter time to t with Q(t - self.t); no-op if
+        t is not later than the filter time. `update` calls it; call it directly to age the
+        estimate without a measurement (P grows, c_ukf drops)."""
+        if self.t is None:
+            raise RuntimeError('PlatformUkf.predict before the first measurement')
+        dt = float(t) - self.t
+        if not dt > 0.0:
+            return
+        self._ensure_spd()
+        self.kf.Q = process_noise(dt, self.cfg.q_omega, self.cfg.q_alpha, self.cfg.q_a,
+                                  self.dt_nominal)
+        self.kf.predict(dt=dt)
+        if self._ensure_spd():
+            self.kf.sigmas_f = self.points.sigma_points(self.kf.x, self.kf.P)
+        self.t = float(t)
+
+    def update(self, meas: PlatformMeasurement) -> bool:
+        """Predict to meas.t, then measurement update (eq. 2.9). True if the measurement was
+        used. The first call (and the first after a gap > reset_gap_s) initialises the state.
+        Refused (counted in `rejected`): non-finite values, meas.t not after the last
+        measurement or before the filter time."""
+        vectors = (meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G)
+        if not math.isfinite(meas.t) or not all(np.all(np.isfinite(v)) for v in vectors):
+            self.rejected += 1
+            return False
+        if self.t is None:
+            self.initialise(meas)
+            self.updates += 1
+            return True
+        if meas.t <= self.t_meas or meas.t < self.t:
+            self.rejected += 1
+            return False
+        if meas.t - self.t_meas > self.cfg.reset_gap_s:
+            self.resets += 1
+            self.initialise(meas)
+            self.updates += 1
+            return True
+        self.predict(meas.t)
+        self.kf.update(self._z(meas))
+        self._ensure_spd()
+        self.t_meas = float(meas.t)
+        self.updates += 1
+        return True
+
+    # -- outputs -------------------------------------------------------------------------
+    def confidence(self) -> float:
+        """c_ukf of eq. (2.11) from the current P."""
+        return confidence(self.kf.P, self.cfg.gamma_p)
+
+    def estimate(self) -> PlatformEstimate:
+        """Current x_{k|k}, P_{k|k} and c_ukf (eq. 2.11)."""
+        if self.t is None:
+            raise RuntimeError('PlatformUkf.estimate before the first measurement')
+        x = self.kf.x
+        return PlatformEstimate(t=self.t, omega_G=x[0:3].copy(), alpha_G=x[3:6].copy(),
+                                a_app_G=x[6:9].copy(), P=self.kf.P.copy(),
+                                confidence=self.confidence())
+
+    def a_app_std(self) -> np.ndarray:
+        """(3,) 1-sigma of a_app_G from P [m/s^2] (for constraint tightening)."""
+        return np.sqrt(np.maximum(np.diag(self.kf.P)[6:9], 0.0))
+
+    def preview(self, steps: int | None = None, dt: float = 0.01) -> PlatformEstimate:
+        """N-step preview (eq. 2.10 applied N = steps times, default N_LA = preview_steps),
+        smoothed.
+
+        Extrapolation over h = N dt: omega + alpha h, alpha, a_app; its covariance is
+        F(h) P F(h)' + Q(h). Smoothing (5.1.1, 'first-order low-pass'): the extrapolated
+        (omega, alpha, a_app) vectors of successive calls are low-passed with time constant
+        cfg.smoothing_tau in filter time, s <- s + (1 - exp(-(t_k - t_prev) / tau)) (x_p - s);
+        a call at the same filter time returns the same value; the smoother restarts on
+        (re-)initialisation or when (steps, dt) change; tau = 0 disables it. P is not smoothed
+        and the confidence is eq. (2.11) on P_{k|k}. Returned t is the previewed time t_k + h.
+        With the defaults the 20 ms lead of the extrapolation about cancels the 20 ms lag of
+        the smoothing on omega during a ramp; alpha and a_app only get the lag.
+        """
+        if self.t is None:
+            raise RuntimeError('PlatformUkf.preview before the first measurement')
+        n = self.cfg.preview_steps if steps is None else int(steps)
+        h = n * float(dt)
+        F = transition_matrix(h)
+        x_p = F @ self.kf.x
+        P_p = F @ self.kf.P @ F.T
+        if h > 0.0:
+            P_p = P_p + process_noise(h, self.cfg.q_omega, self.cfg.q_alpha, self.cfg.q_a,
+                                      self.dt_nominal)
+        tau = self.cfg.smoothing_tau
+        s = x_p
+        if tau > 0.0 and self._smooth is not None and self._smooth[1:3] == (n, float(dt)):
+            t_prev, s_prev = self._smooth[0], self._smooth[3]
+            gain = 1.0 - math.exp(-max(self.t - t_prev, 0.0) / tau)
+            s = s_prev + gain * (x_p - s_prev)
+        self._smooth = (self.t, n, float(dt), s.copy())
+        return PlatformEstimate(t=self.t + h, omega_G=s[0:3].copy(), alpha_G=s[3:6].copy(),
+                                a_app_G=s[6:9].copy(), P=P_p, confidence=self.confidence())
