@@ -18,6 +18,8 @@ ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
   use_alpha_meas: true  # alpha_meas row in z (eq. 2.1). It is a function of the gyro history: at the auto std it changes the estimate by <2%, at 0.2 it ruins it; it is needed with lever_arm_in=preprocessor (R cross term)
   nominal_rate_hz: 200.0  # IMU rate the per-step q_* refer to; Q scales with dt [Hz] range [1.0, 5000.0]
   reset_gap_s: 1.0  # a measurement gap longer than this re-initialises the filter [s] range [0.01, 100.0]
+  adaptive_noise: true  # rescale R by the gyro / accelerometer noise measured online (second differences)
+  noise_tau_s: 2.0  # time constant of the noise estimate [s] range [0.05, 100.0]
   q_omega: 0.001  # process std of omega per nominal step, beyond alpha integration [rad/s] range [0.0, 10.0]
   q_alpha: 0.08  # alpha random-walk std per nominal step (tuned: RMSE optimum 0.08-0.10 for 2 rad/s^2 steps and 2 rad/s yaw at 200 Hz) [rad/s^2] range [1e-06, 100.0]
   q_a: 0.08  # a_app random-walk std per nominal step (tuned: optimum 0.06-0.08 for 2.5 m/s^2 steps with 5-200 ms ramps) [m/s^2] range [1e-06, 100.0]
@@ -27,7 +29,7 @@ ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
   preview_steps: 2  # N_LA: preview extrapolation (eq. 2.10) [steps] range [0, 50]
   smoothing_tau: 0.02  # first-order smoothing of the preview [s] range [0.0, 1.0]
   gamma_p: 2.0  # c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11); steady tr(P) is ~0.5 (alpha block), c ~ 0.8 range [1e-06, 1000000.0]
-  init_std: [0.5, 2.0, 1.0]  # initial std of omega [rad/s], alpha [rad/s^2], a_app [m/s^2] range [1e-06, 100.0]
+  init_std: [0.5, 0.5, 1.0]  # initial std of omega [rad/s], alpha [rad/s^2], a_app [m/s^2] range [1e-06, 100.0]
 scheduling:  # Continuous gain scheduling (eqs. 3.2-3.3, 3.7-3.8, Table 4).
   q_pos:  # One diagonal weight block scheduled between its minimum and maximum (Table 4).
     min: [1800.0, 3500.0, 1800.0]  # range [0.0, 1000000000.0]
@@ -67,7 +69,8 @@ vehicle:  # Physical limits of the UAV and the attitude loop of the setpoint map
   rate_max_yaw: 3.0  # yaw rate limit [rad/s] range [0.1, 50.0]
   k_att_rp: 14.0  # roll/pitch attitude error gain [1/s] range [0.1, 200.0]
   k_att_yaw: 4.0  # yaw attitude error gain [1/s] range [0.0, 100.0]
-  rate_feedforward: true  # add R_A_G omega_G (eq. 1.9) and the planned thrust-direction rate to the body rates
+  platform_rate_ff: true  # add R_A_G omega_G to the body rates: what eq. (1.9) needs to hold a relative attitude
+  plan_rate_ff: false  # add the rate of the planned thrust direction (from the MPC's first two inputs); off: it differentiates noise (high_dynamic RMSE 2.44 -> 1.93 cm without it)
 mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   dt: 0.01  # control period and model step [s] range [0.001, 0.1]
   horizon: 60  # prediction horizon Np [steps] range [2, 400]
@@ -89,6 +92,8 @@ relative_filter:  # Kalman filter of the measured relative state [p, v] with the
   q_vel: 0.03  # process std of v per step [m/s] range [1e-09, 10.0]
   sigma_pos: 0.02  # relative position measurement std [m] range [1e-06, 10.0]
   sigma_vel: 0.05  # relative velocity measurement std [m/s] range [1e-06, 10.0]
+  adaptive_noise: true  # rescale R by the noise measured online
+  noise_tau_s: 2.0  # time constant of the noise estimate [s] range [0.05, 100.0]
   disturbance: true  # estimate a residual acceleration d (offset-free MPC): model errors, drag, thrust lag
   q_dist: 0.02  # random-walk std of d per step [m/s^2] range [1e-09, 10.0]
   d_max: 3.0  # bound on |d| per axis [m/s^2] range [0.0, 50.0]

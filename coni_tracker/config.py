@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from coni_tracker.params import ConfigError, load, load_yaml, param, section
+from coni_tracker.params import ConfigError, load_yaml, param, replace, section
 
 VARIANTS = {
     # name: (use_ukf, adaptive_weights, compensation)  -- paper Table 5
@@ -58,6 +58,9 @@ class UkfConfig:
                                    'IMU rate the per-step q_* refer to; Q scales with dt')
     reset_gap_s: float = param(1.0, 0.01, 100.0, 's',
                                'a measurement gap longer than this re-initialises the filter')
+    adaptive_noise: bool = param(True, doc='rescale R by the gyro / accelerometer noise '
+                                            'measured online (second differences)')
+    noise_tau_s: float = param(2.0, 0.05, 100.0, 's', 'time constant of the noise estimate')
     q_omega: float = param(1e-3, 0.0, 10.0, 'rad/s', 'process std of omega per nominal step, '
                                                      'beyond alpha integration')
     q_alpha: float = param(0.08, 1e-6, 100.0, 'rad/s^2',
@@ -74,7 +77,7 @@ class UkfConfig:
     smoothing_tau: float = param(0.02, 0.0, 1.0, 's', 'first-order smoothing of the preview')
     gamma_p: float = param(2.0, 1e-6, 1e6, '', 'c_ukf = 1 / (1 + tr(P) / gamma_p) (eq. 2.11); '
                                               'steady tr(P) is ~0.5 (alpha block), c ~ 0.8')
-    init_std: V3 = param((0.5, 2.0, 1.0), 1e-6, 100.0, '',
+    init_std: V3 = param((0.5, 0.5, 1.0), 1e-6, 100.0, '',
                          'initial std of omega [rad/s], alpha [rad/s^2], a_app [m/s^2]')
 
 
@@ -133,8 +136,12 @@ class VehicleConfig:
     rate_max_yaw: float = param(3.0, 0.1, 50.0, 'rad/s', 'yaw rate limit')
     k_att_rp: float = param(14.0, 0.1, 200.0, '1/s', 'roll/pitch attitude error gain')
     k_att_yaw: float = param(4.0, 0.0, 100.0, '1/s', 'yaw attitude error gain')
-    rate_feedforward: bool = param(True, doc='add R_A_G omega_G (eq. 1.9) and the planned '
-                                              'thrust-direction rate to the body rates')
+    platform_rate_ff: bool = param(True, doc='add R_A_G omega_G to the body rates: what '
+                                              'eq. (1.9) needs to hold a relative attitude')
+    plan_rate_ff: bool = param(False, doc='add the rate of the planned thrust direction '
+                                           '(from the MPC\'s first two inputs); off: it '
+                                           'differentiates noise (high_dynamic RMSE 2.44 -> '
+                                           '1.93 cm without it)')
 
     def validate(self):
         if self.thrust_min >= self.thrust_max:
@@ -178,6 +185,8 @@ class RelativeFilterConfig:
     q_vel: float = param(0.03, 1e-9, 10.0, 'm/s', 'process std of v per step')
     sigma_pos: float = param(0.02, 1e-6, 10.0, 'm', 'relative position measurement std')
     sigma_vel: float = param(0.05, 1e-6, 10.0, 'm/s', 'relative velocity measurement std')
+    adaptive_noise: bool = param(True, doc='rescale R by the noise measured online')
+    noise_tau_s: float = param(2.0, 0.05, 100.0, 's', 'time constant of the noise estimate')
     disturbance: bool = param(True, doc='estimate a residual acceleration d (offset-free MPC): '
                                          'model errors, drag, thrust lag')
     q_dist: float = param(0.02, 1e-9, 10.0, 'm/s^2', 'random-walk std of d per step')
@@ -209,14 +218,9 @@ class ControllerConfig:
 
 
 def load_controller_config(path=None, overrides=None) -> ControllerConfig:
-    """Defaults, else the YAML file at `path` (its `controller:` mapping or the whole file)."""
-    if path is None:
-        return load(ControllerConfig, overrides or {})
-    cfg = load_yaml(ControllerConfig, path)
-    if overrides:
-        from coni_tracker.params import replace
-        cfg = replace(cfg, **overrides)
-    return cfg
+    """Defaults, or the YAML file at `path`, then dotted-key `overrides` ({'mpc.horizon': 40})."""
+    cfg = ControllerConfig() if path is None else load_yaml(ControllerConfig, path)
+    return replace(cfg, **overrides) if overrides else cfg
 
 
 __all__ = ['VARIANTS', 'ConfigError', 'ControllerConfig', 'load_controller_config']

@@ -146,7 +146,7 @@ class CgsMpcController:
         else:
             f.predict(*self._applied)
             if self._new_state:
-                f.update(z_p, z_v)
+                f.update(rs.t, z_p, z_v)
         self._new_state = False
         return f.x
 

@@ -50,8 +50,9 @@ class SetpointMapper:
         R_d = desired_attitude(u0_G, yaw_G)
         e_R = vee(R_d.T @ R_G_A - R_G_A.T @ R_d)          # = 0.5 (.)^vee, SO(3) error
         rates = -self.k_att * e_R
-        if cfg.rate_feedforward:
+        if cfg.platform_rate_ff:
             rates += R_G_A.T @ omega_G                    # eq. (1.9): follow the platform
+        if cfg.plan_rate_ff:
             z0 = R_d[:, 2]
             z1 = u1_G / np.linalg.norm(u1_G)
             z_dot = (z1 - z0) / self.dt

@@ -34,10 +34,14 @@ class PlatformPipeline:
         meas = self.preprocessor.update(sample)
         if meas is None:
             return None
+        self.on_measurement(meas)
+        return meas
+
+    def on_measurement(self, meas: PlatformMeasurement) -> None:
+        """Feed one preprocessed measurement (where the UKF node enters the pipeline)."""
         self.last = meas
         if self.ukf is not None:
             self.ukf.update(meas)
-        return meas
 
     def estimate(self) -> PlatformEstimate | None:
         if self.last is None:

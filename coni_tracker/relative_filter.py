@@ -3,7 +3,8 @@
 It predicts with the MPC's own discretised model (eq. 3.1) and the thrust actually applied,
 and corrects with the measured relative position and velocity. The residual d (random walk)
 absorbs what the model lacks (drag, thrust lag, compensation errors) and is fed back into the
-MPC's affine term, which makes the MPC offset-free.
+MPC's affine term, which makes the MPC offset-free. With adaptive_noise the measurement
+noise R follows the noise level measured online (`NoiseMonitor`).
 """
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from coni_tracker.config import RelativeFilterConfig
+from coni_tracker.noise_monitor import NoiseMonitor
 
 
 class RelativeStateFilter:
@@ -25,6 +27,9 @@ class RelativeStateFilter:
         self.kf.Q = np.diag([cfg.q_pos ** 2] * 3 + [cfg.q_vel ** 2] * 3 + [q_d] * 3)
         self._F = np.eye(9)
         self.initialized = False
+        self.pos_noise = NoiseMonitor(cfg.sigma_pos, cfg.noise_tau_s)
+        self.vel_noise = NoiseMonitor(cfg.sigma_vel, cfg.noise_tau_s)
+        self._n = 0
 
     def reset(self, p_G_A, v_G_A) -> None:
         """Start from a measurement with its own covariance and d = 0."""
@@ -40,10 +45,26 @@ class RelativeStateFilter:
         F[:6, 6:] = B if self.cfg.disturbance else 0.0
         self.kf.predict(u=np.concatenate([B @ u_G + c, np.zeros(3)]), B=np.eye(9), F=F)
 
-    def update(self, p_G_A, v_G_A) -> None:
+    def update(self, t: float, p_G_A, v_G_A) -> None:
+        """Correct with a measurement taken at time t."""
+        cfg = self.cfg
+        if cfg.adaptive_noise:
+            self.pos_noise.update(t, p_G_A)
+            self.vel_noise.update(t, v_G_A)
+            self._n += 1
+            if self._n % 10 == 0:
+                s_p = self.pos_noise.scale(cfg.sigma_pos)
+                s_v = self.vel_noise.scale(cfg.sigma_vel)
+                self.kf.R = np.diag([s_p * cfg.sigma_pos ** 2] * 3 + [s_v * cfg.sigma_vel ** 2] * 3)
         self.kf.update(np.concatenate([p_G_A, v_G_A]))
         d = self.kf.x[6:]
         np.clip(d, -self.cfg.d_max, self.cfg.d_max, out=d)
+
+    def noise_excess(self) -> float:
+        """How far the measured noise exceeds the configured one: max std ratio - 1 (>= 0)."""
+        cfg = self.cfg
+        ratio = max(self.pos_noise.sigma / cfg.sigma_pos, self.vel_noise.sigma / cfg.sigma_vel)
+        return max(ratio - 1.0, 0.0)
 
     @property
     def x(self) -> np.ndarray:

@@ -13,6 +13,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.frames import skew
+from coni_tracker.noise_monitor import NoiseMonitor
 from coni_tracker.preprocessing import alpha_meas_noise_std, compensation
 from coni_tracker.types import PlatformEstimate, PlatformMeasurement
 
@@ -154,12 +155,10 @@ class PlatformUkf:
         if alpha_cutoff_hz is None:
             alpha_cutoff_hz = PreprocessConfig().alpha_cutoff_hz
         self.alpha_cutoff_hz = float(alpha_cutoff_hz)
-        self.sigma_alpha = (alpha_meas_noise_std(cfg.sigma_omega, self.dt_nominal,
-                                                 self.alpha_cutoff_hz)
-                            if cfg.sigma_alpha_auto else cfg.sigma_alpha)
         self._alpha_row = bool(cfg.use_alpha_meas)
-        R = measurement_noise(cfg.sigma_omega, self.sigma_alpha, cfg.sigma_a,
-                              None if self.lever_arm_in_ukf else self.r_G, self._alpha_row)
+        R = self._measurement_noise(cfg.sigma_omega, cfg.sigma_a)
+        self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
+        self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
         self.points = MerweScaledSigmaPoints(DIM_X, alpha=cfg.sp_alpha, beta=cfg.sp_beta,
                                              kappa=cfg.sp_kappa, sqrt_method=self._sqrt)
         self.kf = UnscentedKalmanFilter(dim_x=DIM_X, dim_z=R.shape[0], dt=self.dt_nominal,
@@ -174,6 +173,29 @@ class PlatformUkf:
         self.resets = 0
         self.repairs = 0
         self._smooth = None           # (t, steps, dt, (9,) smoothed preview)
+
+    def _measurement_noise(self, sigma_omega: float, sigma_a: float) -> np.ndarray:
+        """R for gyro and accelerometer stds; sets sigma_alpha (derived when auto)."""
+        cfg = self.cfg
+        self.sigma_alpha = (alpha_meas_noise_std(sigma_omega, self.dt_nominal,
+                                                 self.alpha_cutoff_hz)
+                            if cfg.sigma_alpha_auto else cfg.sigma_alpha)
+        return measurement_noise(sigma_omega, self.sigma_alpha, sigma_a,
+                                 None if self.lever_arm_in_ukf else self.r_G, self._alpha_row)
+
+    def _adapt_noise(self, meas: PlatformMeasurement) -> None:
+        """Track the sensors' noise (`NoiseMonitor`) and rescale R every 20 samples.
+
+        With adaptive_noise the filter weights the gyro and accelerometer by their measured
+        noise, so at 4x noise it smooths more instead of passing the noise on."""
+        self.gyro_noise.update(meas.t, meas.omega_G)
+        self.accel_noise.update(meas.t, meas.f_imu_G)
+        if self.updates % 20 == 0:
+            cfg = self.cfg
+            s_w = self.gyro_noise.scale(cfg.sigma_omega)
+            s_a = self.accel_noise.scale(cfg.sigma_a)
+            self.kf.R = self._measurement_noise(cfg.sigma_omega * math.sqrt(s_w),
+                                                cfg.sigma_a * math.sqrt(s_a))
 
     @classmethod
     def from_config(cls, preprocess: PreprocessConfig, cfg: UkfConfig) -> PlatformUkf:
@@ -298,6 +320,8 @@ class PlatformUkf:
             self.initialise(meas)
             self.updates += 1
             return True
+        if self.cfg.adaptive_noise:
+            self._adapt_noise(meas)
         self.predict(meas.t)
         self.kf.update(self._z(meas))
         self._ensure_spd()

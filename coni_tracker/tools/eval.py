@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--config', help='controller YAML (default: built-in defaults)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='controller override, e.g. --set mpc.horizon=40 (repeatable)')
+    p.add_argument('--scenario-set', action='append', default=[], metavar='KEY=VALUE',
+                   help='scenario override, e.g. --scenario-set noise.gyro=0.6 (repeatable)')
     p.add_argument('--out', type=Path, help='write metrics.json, series.npz and PNG plots here')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     return p
@@ -50,7 +52,7 @@ def main(argv=None) -> int:
     from sim_bridge.closed_loop import run_closed_loop
     from sim_bridge.scenario import load_scenario
     try:
-        overrides = {}
+        overrides = parse_set(args.scenario_set)
         if args.seed is not None:
             overrides['seed'] = args.seed
         if args.noise_scale is not None:
