@@ -109,12 +109,19 @@ class SchedulingConfig:
                            'that no quadrotor attitude loop can follow')
     r_interp: str = param('geometric', choices=('linear', 'geometric'),
                           doc='interpolation of R between min and max (R spans 100x)')
-    kappa_omega: float = param(2.0, 0.0, 1e3, 's/rad', 'eta gain on |omega| (eq. 3.7)')
-    kappa_alpha: float = param(1.0, 0.0, 1e3, 's^2/rad', 'eta gain on |alpha|')
-    kappa_a: float = param(0.5, 0.0, 1e3, 's^2/m', 'eta gain on |a_app - g e3|')
-    kappa_p: float = param(1.0, 0.0, 1e6, '', 'eta gain on tr(P_ukf)')
-    kappa_d: float = param(0.0, 0.0, 1e3, 's^2/m', 'eta gain on sigma_d (model mismatch)')
-    eta_offset: float = param(2.0, -100.0, 100.0, '', 'sigmoid centre: eta = sig(s - offset)')
+    kappa_omega: float = param(0.5, 0.0, 1e3, 's/rad', 'eta gain on |omega| (eq. 3.7)')
+    kappa_alpha: float = param(0.2, 0.0, 1e3, 's^2/rad', 'eta gain on |alpha|')
+    kappa_a: float = param(0.2, 0.0, 1e3, 's^2/m', 'eta gain on |a_app - g e3|')
+    kappa_p: float = param(0.5, 0.0, 1e6, '', 'eta gain on tr(P_ukf)')
+    kappa_d: float = param(0.1, 0.0, 1e3, '',
+                           'eta gain on sigma_d: relative-measurement noise above nominal '
+                           '(std ratio - 1, measured online)')
+    kappa_s: float = param(1.0, 0.0, 1e3, '',
+                           'eta gain on constraint activity: the fraction of recent steps '
+                           'whose setpoint had to be clipped (1 s average)')
+    eta_offset: float = param(0.5, -100.0, 100.0, '',
+                              'sigmoid centre: eta = sig(s - offset); calm driving gives '
+                              'eta ~ 0.5 (Table 4 mid weights)')
     alpha_f: float = param(0.05, 1e-4, 1.0, '', 'weight low-pass per step (eq. 3.8)')
     fixed_eta: float = param(0.5, 0.0, 1.0, '', 'eta used when scheduling is off (no_aw)')
     beta_min: float = param(0.8, 0.0, 1.0, '', 'lowest overall compensation gain beta_comp')

@@ -20,6 +20,7 @@ from coni_tracker.relative_filter import RelativeStateFilter
 from coni_tracker.scheduling import GainScheduler, Weights
 from coni_tracker.types import ImuSample, PlatformEstimate, RelativeState, Setpoint
 
+ACTIVITY_WINDOW_S = 1.0  # averaging time of the constraint-activity signal
 _STATIC = PlatformEstimate(0.0, np.zeros(3), np.zeros(3), GRAVITY * E3)
 
 
@@ -55,6 +56,7 @@ class CgsMpcController:
         self.report = StepReport()
         self._applied: tuple | None = None   # (A0, B0, c0, u applied) of the previous step
         self._new_state = False
+        self.activity = 0.0                  # recent fraction of clipped setpoints
 
     def set_reference(self, p_ref_G, yaw_ref_G: float = 0.0) -> None:
         p = np.asarray(p_ref_G, dtype=float)
@@ -119,7 +121,8 @@ class CgsMpcController:
         R_G_A = quat_to_rot(rs.q_G_A)
         x = self._filtered_state(rs)
         d = self.filter.d if cfg.relative_filter.enabled else np.zeros(3)
-        weights = self.scheduler.update(est, float(np.linalg.norm(d)))
+        sigma_d = self.filter.noise_excess() if cfg.relative_filter.enabled else 0.0
+        weights = self.scheduler.update(est, sigma_d, self.activity)
         model = platform_model(*self._horizon_params(est), weights, cfg.scheduling,
                                compensation, d_G=d)
         tighten = self._tightening(est) if cfg.use_ukf else 0.0
@@ -131,6 +134,8 @@ class CgsMpcController:
         self._applied = (A0, B0, c0 - B0 @ d, sp.thrust * R_G_A[:, 2])
         report.u_G, report.weights, report.tighten, report.d_G = sol.u0, weights, tighten, d
         report.solution, report.saturated = sol, mapped.saturated
+        a = cfg.mpc.dt / ACTIVITY_WINDOW_S
+        self.activity += a * (float(mapped.saturated or sol.fallback) - self.activity)
         report.compute_ms = 1e3 * (time.perf_counter() - t0)
         self.report = report
         return sp

@@ -40,17 +40,21 @@ def sigmoid(x: float) -> float:
     return float(0.5 * (1.0 + np.tanh(0.5 * x)))
 
 
-def intensity(cfg: SchedulingConfig, est: PlatformEstimate, sigma_d: float) -> float:
-    """Argument of the sigmoid in eq. (3.7).
+def intensity(cfg: SchedulingConfig, est: PlatformEstimate, sigma_d: float,
+              activity: float = 0.0) -> float:
+    """Argument of the sigmoid in eq. (3.7), plus a constraint-activity term.
 
     The apparent acceleration enters as its deviation from static gravity |a_app - g e3|:
-    a_app itself is ~g at rest, which is not non-inertial intensity.
+    a_app itself is ~g at rest, which is not non-inertial intensity. The paper leaves sigma_d
+    undefined; we read it as measurement noise above nominal. `activity` (our addition) is the
+    recent fraction of clipped setpoints: saturation raises eta and softens the controller.
     """
     return (cfg.kappa_omega * np.linalg.norm(est.omega_G)
             + cfg.kappa_alpha * np.linalg.norm(est.alpha_G)
             + cfg.kappa_a * np.linalg.norm(est.a_app_G - GRAVITY * E3)
             + cfg.kappa_p * float(np.trace(est.P))
             + cfg.kappa_d * sigma_d
+            + cfg.kappa_s * activity
             - cfg.eta_offset)
 
 
@@ -112,10 +116,12 @@ class GainScheduler:
         f = x - i
         return (1.0 - f) * self._terminal_table[i] + f * self._terminal_table[i + 1]
 
-    def update(self, est: PlatformEstimate, sigma_d: float = 0.0) -> Weights:
+    def update(self, est: PlatformEstimate, sigma_d: float = 0.0,
+               activity: float = 0.0) -> Weights:
         """Advance one control step and return the weights at the filtered eta."""
         cfg = self.cfg
-        eta = sigmoid(intensity(cfg, est, sigma_d)) if self.adaptive else cfg.fixed_eta
+        eta = (sigmoid(intensity(cfg, est, sigma_d, activity)) if self.adaptive
+               else cfg.fixed_eta)
         self.eta = eta if self.eta is None else (1.0 - cfg.alpha_f) * self.eta + cfg.alpha_f * eta
         blocks = self.target(self.eta)
         beta = cfg.beta_min + (1.0 - cfg.beta_min) * float(np.clip(est.confidence, 0.0, 1.0))

@@ -16,8 +16,10 @@ def _est(omega=0.0, alpha=0.0, a_dev=0.0, p=0.0):
 
 def test_eta_rises_with_each_intensity_term_and_uncertainty():
     base = GainScheduler(CFG).update(_est()).eta
-    for kwargs in ({'omega': 1.0}, {'alpha': 1.0}, {'a_dev': 2.0}, {'p': 1.0}):
+    for kwargs in ({'omega': 2.0}, {'alpha': 3.0}, {'a_dev': 3.0}, {'p': 2.0}):
         assert GainScheduler(CFG).update(_est(**kwargs)).eta > base + 0.05, kwargs
+    assert GainScheduler(CFG).update(_est(), sigma_d=1.0).eta > base + 0.05
+    assert GainScheduler(CFG).update(_est(), activity=0.5).eta > base + 0.05
     etas = [GainScheduler(CFG).update(_est(omega=w)).eta for w in np.linspace(0, 3, 13)]
     assert np.all(np.diff(etas) > 0)
     assert 0.0 < etas[0] and etas[-1] < 1.0
