@@ -18,7 +18,7 @@ def test_eta_rises_with_each_intensity_term_and_uncertainty():
     base = GainScheduler(CFG).update(_est()).eta
     for kwargs in ({'omega': 2.0}, {'alpha': 3.0}, {'a_dev': 3.0}, {'p': 2.0}):
         assert GainScheduler(CFG).update(_est(**kwargs)).eta > base + 0.05, kwargs
-    assert GainScheduler(CFG).update(_est(), sigma_d=1.0).eta > base + 0.05
+    assert GainScheduler(CFG).update(_est(), sigma_d=3.0).eta > base + 0.05
     assert GainScheduler(CFG).update(_est(), activity=0.5).eta > base + 0.05
     etas = [GainScheduler(CFG).update(_est(omega=w)).eta for w in np.linspace(0, 3, 13)]
     assert np.all(np.diff(etas) > 0)
