@@ -139,16 +139,22 @@ class LtvMpc:
         return sparse.vstack(rows, format='csc')
 
     def _bounds(self, u_ref_in: np.ndarray, tighten: float):
-        """l, u: box around u_ref (tightened), intersected with the physical limits."""
+        """l, u: box |u - c| <= u_delta_max (tightened) intersected with the physical limits.
+
+        The box centre c is u_ref projected into the physical set (thrust range, tilt
+        pyramid), so the feasible set is never empty, even when a (noisy) feed-forward asks
+        for more than the vehicle can give; the cost still pulls towards u_ref itself.
+        """
         half = max(self.cfg.u_delta_max - tighten, 0.1 * self.cfg.u_delta_max)
-        lo = u_ref_in - half
-        hi = u_ref_in + half
         z_lo = min(self.vehicle.thrust_min + tighten, 0.5 * self.uz_max)
         z_hi = max(self.uz_max - tighten, z_lo + 0.1)
+        c = u_ref_in.copy()
+        c[:, 2] = np.clip(c[:, 2], z_lo, z_hi)
+        xy_max = self.tan_tilt * c[:, 2:3]
+        c[:, :2] = np.clip(c[:, :2], -xy_max, xy_max)
+        lo, hi = c - half, c + half
         lo[:, 2] = np.maximum(lo[:, 2], z_lo)
         hi[:, 2] = np.minimum(hi[:, 2], z_hi)
-        empty = lo[:, 2] > hi[:, 2]  # u_ref outside the physical range: physics wins
-        lo[empty, 2], hi[empty, 2] = z_lo, z_hi
         tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], self.Nc)
         tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], self.Nc)
         return (np.concatenate([lo.ravel(), tilt_lo]), np.concatenate([hi.ravel(), tilt_hi]))

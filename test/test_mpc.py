@@ -122,3 +122,15 @@ def test_both_terminal_weights_track(terminal):
                            cfg.scheduling, True)
     x, _, _ = _closed_loop(cfg, model, model, steps=300, x0=[0.5, 0.5, 1.0, 0, 0, 0])
     assert np.linalg.norm(x[:3] - [1.0, 0.0, 1.5]) < 5e-3
+
+
+def test_unreachable_feed_forward_stays_feasible():
+    """A feed-forward beyond the vehicle (e.g. a noisy Euler term) must not make the QP
+    infeasible: the box is centred on u_ref projected into the physical set."""
+    model = platform_model(_tile([0, 0, 0]), _tile([15.0, -15.0, 0]), _tile([0, 0, GRAVITY]),
+                           None, CFG.scheduling, True)
+    mpc = LtvMpc(CFG.mpc, CFG.vehicle)
+    sol = mpc.solve(np.array([0, 0, 1.5, 0, 0, 0]), np.array([0, 0, 1.5]), model, _weights())
+    assert not sol.fallback and np.all(np.isfinite(sol.u0))
+    t = np.tan(CFG.vehicle.tilt_max)
+    assert np.all(np.abs(sol.u0[:2]) <= t * sol.u0[2] + 1e-2)
