@@ -20,6 +20,7 @@ ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
   reset_gap_s: 1.0  # a measurement gap longer than this re-initialises the filter [s] range [0.01, 100.0]
   adaptive_noise: true  # rescale R by the gyro / accelerometer noise measured online (second differences)
   noise_tau_s: 2.0  # time constant of the noise estimate [s] range [0.05, 100.0]
+  step_gate: 16.3  # a_app innovation (Mahalanobis^2) above which a step is assumed and P_aa opened; 0 disables (chi^2 3 dof: 16.3 = p 0.001) range [0.0, 10000.0]
   q_omega: 0.001  # process std of omega per nominal step, beyond alpha integration [rad/s] range [0.0, 10.0]
   q_alpha: 0.08  # alpha random-walk std per nominal step (tuned: RMSE optimum 0.08-0.10 for 2 rad/s^2 steps and 2 rad/s yaw at 200 Hz) [rad/s^2] range [1e-06, 100.0]
   q_a: 0.08  # a_app random-walk std per nominal step (tuned: optimum 0.06-0.08 for 2.5 m/s^2 steps with 5-200 ms ramps) [m/s^2] range [1e-06, 100.0]

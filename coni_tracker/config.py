@@ -61,6 +61,9 @@ class UkfConfig:
     adaptive_noise: bool = param(True, doc='rescale R by the gyro / accelerometer noise '
                                             'measured online (second differences)')
     noise_tau_s: float = param(2.0, 0.05, 100.0, 's', 'time constant of the noise estimate')
+    step_gate: float = param(16.3, 0.0, 1e4, '',
+                             'a_app innovation (Mahalanobis^2) above which a step is assumed '
+                             'and P_aa opened; 0 disables (chi^2 3 dof: 16.3 = p 0.001)')
     q_omega: float = param(1e-3, 0.0, 10.0, 'rad/s', 'process std of omega per nominal step, '
                                                      'beyond alpha integration')
     q_alpha: float = param(0.08, 1e-6, 100.0, 'rad/s^2',

@@ -172,6 +172,7 @@ class PlatformUkf:
         self.rejected = 0
         self.resets = 0
         self.repairs = 0
+        self.steps_detected = 0
         self._smooth = None           # (t, steps, dt, (9,) smoothed preview)
 
     def _measurement_noise(self, sigma_omega: float, sigma_a: float) -> np.ndarray:
@@ -196,6 +197,20 @@ class PlatformUkf:
             s_a = self.accel_noise.scale(cfg.sigma_a)
             self.kf.R = self._measurement_noise(cfg.sigma_omega * math.sqrt(s_w),
                                                 cfg.sigma_a * math.sqrt(s_a))
+
+    def _open_for_step(self, z: np.ndarray) -> None:
+        """Let a_app follow a step (a UGV launching or braking) at once.
+
+        The random walk of eq. (2.4) makes any step a slow ramp. When the acceleration rows'
+        innovation is implausible for the model (Mahalanobis distance^2 above cfg.step_gate,
+        chi^2 with 3 dof: 16.3 is p = 0.001), P_aa is widened along the innovation by its
+        outer product, so the update takes most of the step in one sample."""
+        nu = z[-3:] - self._hx(self.kf.x)[-3:]
+        S = self.kf.P[6:9, 6:9] + self.kf.R[-3:, -3:]
+        if nu @ np.linalg.solve(S, nu) > self.cfg.step_gate:
+            self.kf.P[6:9, 6:9] += np.outer(nu, nu)
+            self.kf.sigmas_f = self.points.sigma_points(self.kf.x, self.kf.P)
+            self.steps_detected += 1
 
     @classmethod
     def from_config(cls, preprocess: PreprocessConfig, cfg: UkfConfig) -> PlatformUkf:
@@ -323,7 +338,10 @@ class PlatformUkf:
         if self.cfg.adaptive_noise:
             self._adapt_noise(meas)
         self.predict(meas.t)
-        self.kf.update(self._z(meas))
+        z = self._z(meas)
+        if self.cfg.step_gate > 0.0:
+            self._open_for_step(z)
+        self.kf.update(z)
         self._ensure_spd()
         self.t_meas = float(meas.t)
         self.updates += 1
