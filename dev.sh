@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One entry point that sets everything up on a fresh machine, then runs a job.
-#   ./dev.sh demo   the main job: the full stack against the built-in simulator
+#   ./dev.sh demo   the main job: simulator + the three nodes over DDS, recorded to a bag
 #   ./dev.sh test   the test suite (what CI runs) and the linter
 # The virtual environment lives in $CONI_VENV (default: .venv next to this file).
 set -euo pipefail
@@ -14,14 +14,14 @@ setup() {
     python3 -m venv "$venv"
   fi
   "$venv/bin/python" -m pip install -q --upgrade pip
-  "$venv/bin/python" -m pip install -q -e "$here[test]"
+  "$venv/bin/python" -m pip install -q -e "$here[ros,test]"
 }
 
 case "$job" in
   demo)
     setup
     cd "$here"
-    "$venv/bin/coni-tracker-eval" high_dynamic --out out/demo "$@"
+    "$venv/bin/coni-tracker-demo" --out out/demo "$@"
     echo "plots and metrics in $here/out/demo"
     ;;
   test)

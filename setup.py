@@ -8,7 +8,7 @@ PACKAGE = 'coni_tracker'
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE, 'sim_bridge'],
+    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.tools', 'sim_bridge'],
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
@@ -37,8 +37,11 @@ setup(
             'ros-jazzy-nav-msgs',
             'ros-jazzy-std-msgs',
             'ros-jazzy-diagnostic-msgs',
+            'ros-jazzy-rosgraph-msgs',
         ],
-        'test': ['pytest>=7', 'ruff>=0.4'],
+        # mcap readers: an independent check of the recorded bags; colcon: the build test
+        'test': ['pytest>=7', 'ruff>=0.4', 'mcap>=1.1', 'mcap-ros2-support>=0.5',
+                 'colcon-core', 'colcon-ros', 'colcon-python-setup-py'],
     },
     zip_safe=True,
     maintainer='coni_tracker maintainers',
@@ -51,6 +54,15 @@ setup(
             'coni-tracker-eval = coni_tracker.tools.eval:main',
             'coni-tracker-experiments = coni_tracker.tools.experiments:main',
             'coni-tracker-config = coni_tracker.tools.config_cli:main',
+            'coni-tracker-demo = coni_tracker.tools.demo:main',
+            'coni-tracker-analyze = coni_tracker.tools.analyze:main',
+            'coni-tracker-launch = coni_tracker.tools.launcher:main',
+            # ROS 2 nodes (`ros2 run coni_tracker <name>`)
+            'imu_preprocessor_node = coni_tracker.nodes.imu_preprocessor_node:main',
+            'ukf_node = coni_tracker.nodes.ukf_node:main',
+            'mpc_node = coni_tracker.nodes.mpc_node:main',
+            'sim_node = sim_bridge.sim_node:main',
+            'composed_node = coni_tracker.nodes.composed:main',
         ],
     },
 )

@@ -1,0 +1,149 @@
+"""Benchmark: IMU-sample-to-setpoint latency through the three nodes, real-time mode.
+
+    python benchmarks/bench_ros_latency.py [--scenario high_dynamic] [--duration 20]
+
+Starts imu_preprocessor_node, ukf_node, mpc_node and sim_node (mode realtime, 200 Hz IMU,
+100 Hz control) as separate processes over Fast DDS (localhost, random domain), plus a probe
+node in this process that subscribes /ugv/imu and /uav/cmd/rate_thrust. For each control tick
+t_k the latency is (arrival of the setpoint stamped t_k) - (arrival of the IMU sample stamped
+t_k), both at the probe, so no clocks are compared across processes: it is the time from the
+sample leaving the simulator to the setpoint leaving the MPC (IMU -> preprocessor -> UKF ->
+MPC, three DDS hops and the three computations).
+
+Period jitter: the spread of the intervals between successive setpoints (nominal 10 ms). A
+period is on time when its setpoint arrives within one control period of its IMU sample and no
+tick was skipped. Targets: median <= 3 ms, p99 <= 10 ms, >= 98 % of periods on time.
+Prints a report; the last line is JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+TARGETS = {'median_ms': 3.0, 'p99_ms': 10.0, 'on_time': 0.98}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', default='high_dynamic')
+    p.add_argument('--duration', type=float, default=20.0, help='simulated = wall seconds')
+    p.add_argument('--warmup', type=float, default=1.0, help='seconds left out at the start')
+    p.add_argument('--realtime-factor', type=float, default=1.0,
+                   help='simulated seconds per wall second (below 1: CPU headroom)')
+    p.add_argument('--composed', action='store_true',
+                   help='the three nodes in one process (composed_node --no-sim)')
+    args = p.parse_args()
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    domain = random.randint(1, 101)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    import rclpy
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    from coni_tracker.nodes import interface
+    from coni_tracker.nodes.conversions import stamp_ns
+    from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
+    from sim_bridge.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, {'duration': args.duration})
+    tmp = Path(tempfile.mkdtemp(prefix='bench_ros_latency_'))
+    params = {
+        '/**': {'ros__parameters': {'controller': {'preprocess': {
+            'lever_arm': list(scenario.imu.lever_arm),
+            'mount_rpy': list(scenario.imu.mount_rpy)}}}},
+        'imu_preprocessor': {'ros__parameters': {'use_sim_time': True}},
+        'ukf': {'ros__parameters': {'use_sim_time': True}},
+        'mpc': {'ros__parameters': {'use_sim_time': True, 'lockstep': False,
+                                    'reference_position': list(scenario.reference.position)}},
+        'sim': {'ros__parameters': {'scenario': args.scenario, 'duration': args.duration,
+                                    'mode': 'realtime', 'wait_for_subscribers': 1,
+                                    'realtime_factor': args.realtime_factor,
+                                    'start_delay': 1.0}},
+    }
+    (tmp / 'params.yaml').write_text(yaml.safe_dump(params))
+    ros_args = ['--params-file', str(tmp / 'params.yaml')]
+
+    rclpy.init(domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    probe = Node('latency_probe')
+    imu_rx: dict[int, float] = {}
+    sp_rx: dict[int, float] = {}
+    probe.create_subscription(Imu, interface.UGV_IMU,
+                              lambda m: imu_rx.setdefault(stamp_ns(m.header.stamp),
+                                                          time.perf_counter()),
+                              interface.SENSOR_QOS)
+    probe.create_subscription(TwistStamped, interface.SETPOINT,
+                              lambda m: sp_rx.setdefault(stamp_ns(m.header.stamp),
+                                                         time.perf_counter()),
+                              interface.COMMAND_QOS)
+    executor = SingleThreadedExecutor()
+    executor.add_node(probe)
+    group = ProcessGroup(log_dir=tmp / 'logs', new_session=True)
+    try:
+        if args.composed:
+            group.start('onboard', ros_args, module='coni_tracker.nodes.composed',
+                        args=('--no-sim',))
+        else:
+            for name in ONBOARD:
+                group.start(name, ros_args)
+        group.start('sim', ros_args)
+        deadline = time.monotonic() + args.duration + 120.0
+        while group.alive('sim') and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        codes = group.stop()
+        executor.shutdown()
+        probe.destroy_node()
+        rclpy.try_shutdown()
+
+    dt_ns = 10_000_000
+    ticks = sorted(k for k in sp_rx if k >= args.warmup * 1e9 and k % dt_ns == 0)
+    if len(ticks) < 10:
+        print(f'too few setpoints ({len(sp_rx)}); logs in {tmp / "logs"}', file=sys.stderr)
+        return 1
+    lat = np.array([sp_rx[k] - imu_rx[k] for k in ticks if k in imu_rx]) * 1e3
+    expected = range(ticks[0], ticks[-1] + dt_ns, dt_ns)
+    rx = np.array([sp_rx[k] for k in ticks])
+    periods = np.diff(rx) * 1e3                              # wall ms between setpoints
+    wall_period_ms = dt_ns / 1e6 / args.realtime_factor      # nominal
+    on_time = sum(1 for k in expected if k in sp_rx and k in imu_rx
+                  and (sp_rx[k] - imu_rx[k]) * 1e3 <= wall_period_ms) / len(expected)
+    report = {
+        'samples': len(lat), 'ticks_expected': len(expected),
+        'median_ms': float(np.median(lat)), 'p90_ms': float(np.percentile(lat, 90)),
+        'p99_ms': float(np.percentile(lat, 99)), 'max_ms': float(np.max(lat)),
+        'period_mean_ms': float(np.mean(periods)), 'period_std_ms': float(np.std(periods)),
+        'period_p1_p99_ms': [float(np.percentile(periods, 1)), float(np.percentile(periods, 99))],
+        'on_time': on_time, 'realtime_factor': args.realtime_factor,
+        'composed': args.composed,
+        'node_exit_codes': codes, 'cpus': os.cpu_count(),
+        'load_avg_1min': os.getloadavg()[0],
+    }
+    print(f'IMU -> setpoint latency over {len(lat)} ticks: median {report["median_ms"]:.2f} ms, '
+          f'p90 {report["p90_ms"]:.2f} ms, p99 {report["p99_ms"]:.2f} ms, max '
+          f'{report["max_ms"]:.2f} ms (targets: median <= {TARGETS["median_ms"]}, p99 <= '
+          f'{TARGETS["p99_ms"]})')
+    print(f'controller period (nominal {wall_period_ms:g} ms wall): mean '
+          f'{report["period_mean_ms"]:.2f} ms, std '
+          f'{report["period_std_ms"]:.2f} ms, p1..p99 {report["period_p1_p99_ms"][0]:.2f}..'
+          f'{report["period_p1_p99_ms"][1]:.2f} ms; on time {100 * on_time:.1f} % '
+          f'(target >= {100 * TARGETS["on_time"]:.0f} %)')
+    print(f'machine: {os.cpu_count()} CPUs, load average {report["load_avg_1min"]:.2f}; '
+          f'node logs in {tmp / "logs"}')
+    print(json.dumps(report))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,402 @@
+"""Plumbing shared by the nodes: typed-config parameters, input monitors, diagnostics, main().
+
+Parameters. A node declares `config_file` (read-only: the controller YAML, '' = the built-in
+defaults, which config/controller.yaml mirrors) and, for the config sections it uses, one ROS
+parameter per field of the typed `ControllerConfig`, named `controller.<section>.<field>`,
+whose default is the file's value and whose descriptor carries the field's doc, unit and
+range. Overrides (params file, `-p`) win over the file. The typed config is then built and
+validated by the core (`coni_tracker.params`); `set_parameters` on a `controller.*` parameter
+is validated the same way, and refused with a reason that names the parameter.
+"""
+from __future__ import annotations
+
+import dataclasses
+import signal
+import statistics
+import time
+import typing
+from collections import deque
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from coni_tracker.config import ControllerConfig, load_controller_config
+from coni_tracker.nodes import interface
+from coni_tracker.params import ConfigError, replace
+
+PREFIX = 'controller.'
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+class StartupError(RuntimeError):
+    """A node cannot start (bad parameter or config); the message names the parameter."""
+
+
+# -- typed config <-> ROS parameters -----------------------------------------------------------
+def config_fields(cls=ControllerConfig, prefix: str = ''):
+    """(dotted name, metadata, type hint) of every leaf field of a config dataclass."""
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        hint = hints[f.name]
+        name = f'{prefix}{f.name}'
+        if dataclasses.is_dataclass(hint):
+            yield from config_fields(hint, f'{name}.')
+        else:
+            yield name, f.metadata, hint
+
+
+def _get(cfg, dotted: str):
+    for part in dotted.split('.'):
+        cfg = getattr(cfg, part)
+    return cfg
+
+
+def _ros_value(value):
+    """Config value -> ROS parameter value (tuples become lists of float/int/str)."""
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+def _config_value(value):
+    """ROS parameter value -> config value (array.array and lists become lists)."""
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return list(value.tolist() if hasattr(value, 'tolist') else value)
+    return value
+
+
+def descriptor(description: str, *, lo=None, hi=None, kind=float, choices=None,
+               read_only: bool = False, unit: str = '') -> ParameterDescriptor:
+    """ParameterDescriptor with the description, unit, choices and a range for scalars."""
+    text = description
+    if unit:
+        text += f' [{unit}]'
+    constraints = []
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if choices:
+        constraints.append(f'one of {list(choices)}')
+    if lo is not None and hi is not None:
+        if kind is float:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                         to_value=float(hi), step=0.0)]
+        elif kind is int:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        elif kind == 'array':  # per element, checked by the core
+            constraints.append(f'each element in [{lo}, {hi}]')
+    d.additional_constraints = '; '.join(constraints)
+    return d
+
+
+class ConfigParameters:
+    """The typed controller config of one node, as `config_file` + `controller.*` parameters.
+
+    `sections` are the top-level `ControllerConfig` fields this node uses (e.g. ('preprocess',)).
+    `cfg` is the validated config; `on_change(cfg)` is called after a successful
+    set_parameters on a `controller.*` parameter.
+    """
+
+    def __init__(self, node: Node, sections: tuple[str, ...], on_change=None):
+        self.node = node
+        self.on_change = on_change
+        path = node.declare_parameter(
+            'config_file', '', descriptor('controller YAML (nested, config/controller.yaml '
+                                          'format); empty: built-in defaults',
+                                          read_only=True)).value
+        try:
+            base = load_controller_config(path or None)
+        except ConfigError as exc:
+            raise StartupError(f'parameter config_file: {exc}') from None
+        self.config_file = path
+        self.names: list[str] = []
+        for dotted, meta, hint in config_fields():
+            if dotted.split('.')[0] not in sections:
+                continue
+            kind = 'array' if typing.get_origin(hint) is tuple else hint
+            d = descriptor(meta.get('doc', ''), lo=meta.get('lo'), hi=meta.get('hi'),
+                           kind=kind, choices=meta.get('choices'), unit=meta.get('unit', ''))
+            node.declare_parameter(PREFIX + dotted, _ros_value(_get(base, dotted)), d)
+            self.names.append(dotted)
+        known = {dotted for dotted, _, _ in config_fields()}
+        for name in getattr(node, '_parameter_overrides', {}):
+            if name.startswith(PREFIX) and name[len(PREFIX):] not in known:
+                raise StartupError(f'parameter {name}: no such controller setting')
+        self.base = base
+        try:
+            self.cfg = self._build({})
+        except ConfigError as exc:
+            raise StartupError(f'parameter {PREFIX}{exc}') from None
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._apply)
+
+    def _build(self, changes: dict) -> ControllerConfig:
+        values = {d: _config_value(self.node.get_parameter(PREFIX + d).value) for d in self.names}
+        values.update(changes)
+        return replace(self.base, **values)
+
+    def _validate(self, params) -> SetParametersResult:
+        changes = {p.name[len(PREFIX):]: _config_value(p.value) for p in params
+                   if p.name.startswith(PREFIX)}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            self._build(changes)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=f'{PREFIX}{exc}')
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params) -> None:
+        if not any(p.name.startswith(PREFIX) for p in params):
+            return
+        self.cfg = self._build({})
+        if self.on_change is not None:
+            self.on_change(self.cfg)
+
+
+def declare(node: Node, name: str, default, description: str, *, lo=None, hi=None,
+            unit: str = '', choices=None, read_only: bool = False):
+    """Declare a node-level parameter with a descriptor; returns its (validated) value."""
+    kind = int if isinstance(default, int) and not isinstance(default, bool) else float
+    d = descriptor(description, lo=lo, hi=hi, kind=kind, choices=choices,
+                   read_only=read_only, unit=unit)
+    value = node.declare_parameter(name, default, d).value
+    if choices and value not in choices:
+        raise StartupError(f'parameter {name}: {value!r} is not one of {list(choices)}')
+    return value
+
+
+def refuse_choices(choices: dict):
+    """on-set callback refusing values outside `choices` ({name: allowed values})."""
+    def check(params):
+        for p in params:
+            if p.name in choices and p.value not in choices[p.name]:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{p.name}: {p.value!r} is not one of {list(choices[p.name])}')
+        return SetParametersResult(successful=True)
+    return check
+
+
+def refuse_changes(names):
+    """on-set callback for parameters read once at start-up (the node would ignore a change)."""
+    names = set(names)
+
+    def check(params):
+        for p in params:
+            if p.name in names:
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name} is read at start-up only')
+        return SetParametersResult(successful=True)
+    return check
+
+
+# -- input monitoring and diagnostics ----------------------------------------------------------
+class TimeBaseWatch:
+    """Tells a restarted time base (a restarted simulator, a looping bag) from stray messages.
+
+    A single message stamped before the newest accepted one is dropped and counted; `RUN`
+    such messages in a row mean the source's clock went back for good, and the node restarts
+    its core object on that time base.
+    """
+
+    RUN = 50
+
+    def __init__(self):
+        self.run = 0
+        self.restarts = 0
+
+    def observe(self, backwards: bool) -> bool:
+        """Feed one message; True when the node should restart."""
+        self.run = self.run + 1 if backwards else 0
+        if self.run < self.RUN:
+            return False
+        self.run = 0
+        self.restarts += 1
+        return True
+
+
+class InputMonitor:
+    """Arrival statistics of one input stream: accepted/dropped counts, rate, age, period.
+
+    `stamp` is the message time (node clock base); rates are per second of message time and
+    of wall time over the last diagnostics window; ages are of the source sample (stamp minus
+    `lead`). `period` is the median of the last intervals
+    between accepted stamps (used to decide whether a tick's input has arrived).
+    """
+
+    def __init__(self, name: str, timeout: float, lead: float = 0.0):
+        self.name = name
+        self.timeout = timeout
+        self.lead = lead
+        self.accepted = 0
+        self.dropped = 0
+        self.last: float | None = None
+        self._intervals: deque[float] = deque(maxlen=9)
+        self._win_stamps: list[float] = []
+        self._win_wall0 = time.monotonic()
+        self._win_dropped = 0
+
+    def reset(self) -> None:
+        """Forget the stream's timing (after a time-base restart); counters are kept."""
+        self.last = None
+        self._intervals.clear()
+
+    def accept(self, stamp: float) -> None:
+        if self.last is not None and stamp > self.last:
+            self._intervals.append(stamp - self.last)
+        self.last = stamp if self.last is None else max(self.last, stamp)
+        self.accepted += 1
+        self._win_stamps.append(stamp)
+
+    def drop(self, n: int = 1) -> None:
+        self.dropped += n
+        self._win_dropped += n
+
+    @property
+    def period(self) -> float | None:
+        return statistics.median(self._intervals) if self._intervals else None
+
+    def live(self, now: float) -> bool:
+        return self.last is not None and now - (self.last - self.lead) <= self.timeout
+
+    def caught_up(self, t: float) -> bool:
+        """True unless this stream is live and its sample for time t has not arrived yet.
+
+        The newest sample's source time is s = last - lead (`lead`: how far ahead of its
+        source the stamp lies, e.g. a preview); the sample for t has arrived if the next one,
+        expected at s + period, is after t (with a quarter-period tolerance for jitter).
+        """
+        period = self.period
+        if self.last is None or period is None:
+            return True
+        src = self.last - self.lead
+        if t - src > self.timeout:
+            return True
+        return src + period > t + 0.25 * period
+
+    def window(self, now: float) -> dict:
+        """Statistics since the last call (the diagnostics window); resets the window."""
+        wall = max(time.monotonic() - self._win_wall0, 1e-9)
+        stamps = self._win_stamps
+        span = (max(stamps) - min(stamps)) if len(stamps) > 1 else 0.0
+        out = {
+            f'{self.name} rate [Hz]': (len(stamps) - 1) / span if span > 0 else 0.0,
+            f'{self.name} wall rate [Hz]': len(stamps) / wall,
+            f'{self.name} age [s]': (now - self.last + self.lead) if self.last is not None
+            else float('inf'),
+            f'{self.name} accepted': self.accepted,
+            f'{self.name} dropped': self.dropped,
+            f'{self.name} dropped (window)': self._win_dropped,
+        }
+        self._win_stamps = []
+        self._win_dropped = 0
+        self._win_wall0 = time.monotonic()
+        return out
+
+
+def key_values(values: dict) -> list[KeyValue]:
+    """{key: value} -> KeyValue list (floats with 6 significant digits)."""
+    out = []
+    for k, v in values.items():
+        if isinstance(v, float):
+            v = f'{v:.6g}'
+        out.append(KeyValue(key=str(k), value=str(v)))
+    return out
+
+
+def diagnostic_status(node: Node, level, message: str, values: dict,
+                      name: str | None = None) -> DiagnosticStatus:
+    return DiagnosticStatus(level=level, name=name or f'coni_tracker: {node.get_name()}',
+                            message=message, hardware_id=node.get_fully_qualified_name(),
+                            values=key_values(values))
+
+
+class DiagnosedNode(Node):
+    """A Node that publishes `self.diagnostics()` on /diagnostics at 1 Hz of wall time."""
+
+    DIAGNOSTICS_PERIOD = 1.0
+
+    def __init__(self, name: str, **kwargs):
+        super().__init__(name, **kwargs)
+        self._diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, 10)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_timer = self.create_timer(self.DIAGNOSTICS_PERIOD, self._publish_diagnostics,
+                                             clock=self._steady)
+        self._warned: dict[str, bool] = {}
+
+    def now(self) -> float:
+        """Node clock (sim time under use_sim_time) in seconds."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def diagnostics(self) -> tuple[int, str, dict]:
+        """(level, message, values) of this node's status; overridden by each node."""
+        return OK, 'ok', {}
+
+    def _publish_diagnostics(self) -> None:
+        level, message, values = self.diagnostics()
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [diagnostic_status(self, level, message, values)]
+        self._diag_pub.publish(msg)
+
+    def warn_once(self, key: str, active: bool, text: str, recovered: str | None = None) -> None:
+        """WARN when condition `key` becomes active, INFO when it clears (edge-triggered)."""
+        was = self._warned.get(key, False)
+        if active and not was:
+            self.get_logger().warning(text)
+        elif was and not active and recovered:
+            self.get_logger().info(recovered)
+        self._warned[key] = active
+
+
+# -- entry points ------------------------------------------------------------------------------
+def run(node_factory, args=None) -> int:
+    """The console-script body: init, build the node, spin, clean shutdown on SIGINT/SIGTERM.
+
+    A node with a `finished` future (the simulator) spins until it completes. Start-up errors
+    (bad parameter, bad config) are logged as FATAL without a traceback; exit code 2.
+    """
+    from coni_tracker.runtime import limit_blas_threads
+    rclpy.init(args=args)
+    limit_blas_threads()
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        finished = getattr(node, 'finished', None)
+        if finished is not None:
+            rclpy.spin_until_future_complete(node, finished)
+        else:
+            rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (StartupError, ParameterException) as exc:
+        rclpy.logging.get_logger(getattr(node_factory, 'NODE_NAME', 'coni_tracker')).fatal(
+            str(exc))
+        code = 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        # a signal shut the context down while a callback was publishing: a clean stop
+    finally:
+        ignore_signals()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def ignore_signals() -> None:
+    """While shutting down, a second Ctrl-C or SIGTERM must not interrupt the clean-up."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)

@@ -1,0 +1,435 @@
+"""mpc_node: the CGS-MPC controller at 1 / mpc.dt, publishing /uav/cmd/rate_thrust.
+
+Subscribes /uav/relative/odom (nav_msgs/Odometry in `ugv`), the platform preview
+/ugv/platform/preview/{twist,accel} + /ugv/platform/confidence and /uav/reference
+(geometry_msgs/PoseStamped in `ugv`; default: the `reference_*` parameters). Publishes the
+setpoint (geometry_msgs/TwistStamped, frame `uav`: twist.angular = FLU body rates [rad/s],
+twist.linear.z = collective mass-normalized thrust [m/s^2], x = y = 0), a per-step status
+(/uav/mpc/status) and the effective config (/uav/mpc/config, latched YAML).
+
+Control ticks are the multiples t_k = k dt of the node clock: a wall timer on the system
+clock, or every /clock message under use_sim_time. A due tick is stepped as soon as its inputs
+have arrived (the relative state at t_k and the platform preview from the IMU sample at t_k,
+judged from each stream's period) or when the wait budget runs out (`input_wait` of wall time;
+`lockstep_timeout` in lockstep mode, where the simulator waits for the setpoint). A stream that
+is stale is not waited for: the controller then runs on what it has (static-gravity model or
+hold setpoint, `CgsMpcController.step`), and says so.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import Counter
+
+import numpy as np
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import (
+    AccelWithCovarianceStamped,
+    PoseStamped,
+    TwistStamped,
+    TwistWithCovarianceStamped,
+)
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, String
+
+from coni_tracker.controller import CgsMpcController
+from coni_tracker.nodes import interface
+from coni_tracker.nodes.base import (
+    OK,
+    WARN,
+    ConfigParameters,
+    DiagnosedNode,
+    InputMonitor,
+    StartupError,
+    TimeBaseWatch,
+    declare,
+    diagnostic_status,
+    run,
+)
+from coni_tracker.nodes.conversions import (
+    estimate_from_msgs,
+    estimate_is_valid,
+    finite,
+    reference_from_pose,
+    relative_state_from_odom,
+    sec_to_stamp,
+    setpoint_to_msg,
+    stamp_ns,
+    stamp_to_sec,
+)
+from coni_tracker.params import to_dict
+
+_EPS = 1e-6
+
+
+class MpcNode(DiagnosedNode):
+    NODE_NAME = 'mpc'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.params = ConfigParameters(
+            self, ('variant', 'ukf', 'scheduling', 'vehicle', 'mpc', 'relative_filter'),
+            on_change=self._reconfigure)
+        self.p_ref = np.array(declare(self, 'reference_position', [0.0, 0.0, 1.5],
+                                      'default reference p_G_A (hover point in G) until a '
+                                      '/uav/reference arrives', unit='m'), dtype=float)
+        self.yaw_ref = declare(self, 'reference_yaw', 0.0, 'default reference yaw in G',
+                               lo=-math.pi, hi=math.pi, unit='rad')
+        self.frame_id = declare(self, 'frame_id', interface.UGV_FRAME,
+                                'frame the relative state and reference must be in (G)',
+                                read_only=True)
+        self.body_frame_id = declare(self, 'body_frame_id', interface.UAV_FRAME,
+                                     'frame_id of the setpoint (UAV body, FLU)', read_only=True)
+        self.lockstep = declare(self, 'lockstep', False,
+                                'wait for each tick\'s inputs up to lockstep_timeout (for a '
+                                'simulator that waits for the setpoint)', read_only=True)
+        self.input_wait = declare(self, 'input_wait', 0.004,
+                                  'longest wait for a tick\'s inputs (wall time)',
+                                  lo=0.0, hi=0.1, unit='s')
+        self.lockstep_timeout = declare(self, 'lockstep_timeout', 1.0,
+                                        'longest wait for a tick\'s inputs in lockstep mode '
+                                        '(wall time)', lo=0.01, hi=60.0, unit='s')
+        self.publish_status = declare(self, 'publish_status', True,
+                                      'publish the per-step status on /uav/mpc/status')
+        if not (self.p_ref.shape == (3,) and finite(self.p_ref)):
+            raise StartupError('parameter reference_position: expected 3 finite values')
+        self.add_on_set_parameters_callback(self._check_reference)
+        self.add_post_set_parameters_callback(self._on_node_params)
+        self.use_sim_time = bool(self.get_parameter('use_sim_time').value)
+
+        self.rel_in = InputMonitor('relative state', 0.1)
+        self.plat_in = InputMonitor('platform', 0.2)
+        self._build(self.params.cfg)
+        self.confidence = 1.0
+        self._pending_platform: dict[int, list] = {}
+        self.ref_accepted = self.ref_dropped = self.wrong_frame = self.unpaired = 0
+        self.restarts = 0
+        self.rel_time, self.plat_time = TimeBaseWatch(), TimeBaseWatch()
+        self.steps = 0
+        self.wait_timeouts = self.late = self.missed = 0
+        self._pending: float | None = None          # tick time waiting for its inputs
+        self._pending_wall = 0.0
+        self._last_t: float | None = None
+        self._win = {'modes': Counter(), 'solve_ms': [], 'compute_ms': [], 'fallbacks': 0,
+                     'wall': [], 'on_time': 0, 'steps': 0}
+
+        self.pub_setpoint = self.create_publisher(TwistStamped, interface.SETPOINT,
+                                                  interface.COMMAND_QOS)
+        self.pub_status = self.create_publisher(DiagnosticArray, interface.MPC_STATUS,
+                                                interface.COMMAND_QOS)
+        self.pub_config = self.create_publisher(String, interface.MPC_CONFIG,
+                                                interface.LATCHED_QOS)
+        self.create_subscription(Odometry, interface.RELATIVE_ODOM, self._on_relative,
+                                 interface.SENSOR_QOS)
+        self.create_subscription(TwistWithCovarianceStamped, interface.PREVIEW_TWIST,
+                                 self._on_preview_twist, interface.SENSOR_QOS)
+        self.create_subscription(AccelWithCovarianceStamped, interface.PREVIEW_ACCEL,
+                                 self._on_preview_accel, interface.SENSOR_QOS)
+        self.create_subscription(Float64, interface.CONFIDENCE, self._on_confidence,
+                                 interface.SENSOR_QOS)
+        self.create_subscription(PoseStamped, interface.REFERENCE, self._on_reference,
+                                 interface.COMMAND_QOS)
+        self._wait_timer = self.create_timer(self._budget(), self._on_wait_expired,
+                                             clock=self._steady, autostart=False)
+        self._tick_timer = None
+        if self.use_sim_time:
+            self.create_subscription(Clock, interface.CLOCK, self._on_clock,
+                                     interface.CLOCK_SUB_QOS)
+        else:
+            self._tick_timer = self.create_timer(self.cfg.mpc.dt, self._on_timer)
+        self._publish_config()
+
+    # -- configuration ------------------------------------------------------------------
+    def _build(self, cfg) -> None:
+        self.cfg = cfg
+        self.controller = CgsMpcController(cfg, self.p_ref, self.yaw_ref)
+        self.rel_in.timeout = cfg.mpc.state_timeout
+        self.plat_in.timeout = cfg.mpc.platform_timeout
+        # the preview's stamp lies N_LA dt ahead of its IMU sample
+        self.plat_in.lead = cfg.ukf.preview_steps * cfg.mpc.dt if cfg.use_ukf else 0.0
+
+    def _reconfigure(self, cfg) -> None:
+        dt_changed = cfg.mpc.dt != self.cfg.mpc.dt
+        self.get_logger().info('controller settings changed: controller rebuilt')
+        self._build(cfg)
+        if dt_changed and self._tick_timer is not None:
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = self.create_timer(cfg.mpc.dt, self._on_timer)
+        self._publish_config()
+
+    @staticmethod
+    def _check_reference(params) -> SetParametersResult:
+        for p in params:
+            if p.name == 'reference_position':
+                v = np.asarray(p.value, dtype=float)
+                if v.shape != (3,) or not finite(v):
+                    return SetParametersResult(successful=False,
+                                               reason='reference_position: expected 3 '
+                                                      'finite values [m]')
+        return SetParametersResult(successful=True)
+
+    def _on_node_params(self, params) -> None:
+        for p in params:
+            if p.name == 'reference_position':
+                self.p_ref = np.asarray(p.value, dtype=float)
+                self.controller.set_reference(self.p_ref, self.yaw_ref)
+            elif p.name == 'reference_yaw':
+                self.yaw_ref = float(p.value)
+                self.controller.set_reference(self.p_ref, self.yaw_ref)
+            elif p.name == 'input_wait':
+                self.input_wait = float(p.value)
+            elif p.name == 'lockstep_timeout':
+                self.lockstep_timeout = float(p.value)
+            elif p.name == 'publish_status':
+                self.publish_status = bool(p.value)
+
+    def _publish_config(self) -> None:
+        doc = {'controller': to_dict(self.cfg), 'config_file': self.params.config_file,
+               'reference': {'position': self.p_ref.tolist(), 'yaw': self.yaw_ref}}
+        self.pub_config.publish(String(data=yaml.safe_dump(doc, sort_keys=False)))
+
+    def _budget(self) -> float:
+        return self.lockstep_timeout if self.lockstep else max(self.input_wait, 1e-4)
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_relative(self, msg: Odometry) -> None:
+        if msg.header.frame_id != self.frame_id:
+            self.wrong_frame += 1
+            self.rel_in.drop()
+            self.get_logger().warning(f'relative state in frame {msg.header.frame_id!r}, '
+                                      f'expected {self.frame_id!r}: dropped',
+                                      throttle_duration_sec=5.0)
+            return
+        rs = relative_state_from_odom(msg)
+        last = self.controller.state
+        if self.rel_time.observe(last is not None and rs.t <= last.t):
+            self._restart('relative-state time went back for good')
+        if self.controller.set_relative_state(rs):
+            self.rel_in.accept(rs.t)
+        else:
+            self.rel_in.drop()
+            self.get_logger().warning('dropped a non-finite or out-of-order relative state',
+                                      throttle_duration_sec=5.0)
+        self._try_step()
+
+    def _on_confidence(self, msg: Float64) -> None:
+        if math.isfinite(msg.data) and 0.0 <= msg.data <= 1.0:
+            self.confidence = float(msg.data)
+
+    def _on_preview_twist(self, msg) -> None:
+        self._platform_half(stamp_ns(msg.header.stamp), 0, msg)
+
+    def _on_preview_accel(self, msg) -> None:
+        self._platform_half(stamp_ns(msg.header.stamp), 1, msg)
+
+    def _platform_half(self, key: int, index: int, msg) -> None:
+        pair = self._pending_platform.setdefault(key, [None, None])
+        pair[index] = msg
+        if pair[0] is None or pair[1] is None:
+            if len(self._pending_platform) > 16:
+                del self._pending_platform[min(self._pending_platform)]
+                self.unpaired += 1
+            return
+        del self._pending_platform[key]
+        for old in [k for k in self._pending_platform if k < key]:
+            del self._pending_platform[old]
+            self.unpaired += 1
+        est = estimate_from_msgs(pair[0], pair[1], self.confidence)
+        if self.plat_time.observe(self.plat_in.last is not None and est.t <= self.plat_in.last):
+            self._restart('platform-estimate time went back for good')
+        last = self.plat_in.last
+        if not estimate_is_valid(est) or (last is not None and est.t <= last):
+            self.plat_in.drop()
+            self.get_logger().warning('dropped a non-finite or out-of-order platform estimate',
+                                      throttle_duration_sec=5.0)
+            return
+        self.controller.set_platform(est)
+        self.plat_in.accept(est.t)
+        self._try_step()
+
+    def _on_reference(self, msg: PoseStamped) -> None:
+        if msg.header.frame_id != self.frame_id:
+            self.ref_dropped += 1
+            self.get_logger().warning(f'reference in frame {msg.header.frame_id!r}, expected '
+                                      f'{self.frame_id!r}: ignored', throttle_duration_sec=5.0)
+            return
+        p, yaw = reference_from_pose(msg)
+        before = self.controller.rejected
+        self.controller.set_reference(p, yaw)
+        if self.controller.rejected > before:
+            self.ref_dropped += 1
+            self.get_logger().warning('ignored a non-finite reference', throttle_duration_sec=5.0)
+        else:
+            self.ref_accepted += 1
+            self.p_ref, self.yaw_ref = p, yaw
+
+    # -- ticks ----------------------------------------------------------------------------
+    def _on_clock(self, msg: Clock) -> None:
+        self._tick(stamp_to_sec(msg.clock))
+
+    def _on_timer(self) -> None:
+        self._tick(self.now())
+
+    def _restart(self, why: str) -> None:
+        """A new time base (restarted simulator, looping bag): start the controller afresh."""
+        self.get_logger().warning(f'{why}: controller restarted')
+        self.restarts += 1
+        self._build(self.cfg)
+        self.rel_in.reset()
+        self.plat_in.reset()
+        self._pending_platform.clear()
+        self._pending = None
+        self._last_t = None
+        self._wait_timer.cancel()
+
+    def _tick(self, now: float) -> None:
+        dt = self.cfg.mpc.dt
+        if self._last_t is not None and now < self._last_t - 1.0:
+            self._restart(f'clock jumped back from {self._last_t:.3f} s to {now:.3f} s')
+        t = math.floor(now / dt + _EPS) * dt
+        newest = self._pending if self._pending is not None else self._last_t
+        if newest is not None and t <= newest + _EPS * dt:
+            return
+        if self._pending is not None:           # inputs still missing, next tick due: go
+            self.late += 1
+            self._step(self._pending)
+        if self._last_t is not None:
+            self.missed += max(round((t - self._last_t) / dt) - 1, 0)
+        self._pending = t
+        self._pending_wall = time.monotonic()
+        if not self._try_step():
+            self._wait_timer.timer_period_ns = int(self._budget() * 1e9)
+            self._wait_timer.reset()
+
+    def _inputs_ready(self, t: float) -> bool:
+        return self.rel_in.caught_up(t) and self.plat_in.caught_up(t)
+
+    def _try_step(self) -> bool:
+        if self._pending is None or not self._inputs_ready(self._pending):
+            return False
+        self._step(self._pending)
+        return True
+
+    def _on_wait_expired(self) -> None:
+        self._wait_timer.cancel()
+        if self._pending is not None:
+            self.wait_timeouts += 1
+            self._step(self._pending)
+
+    def _step(self, t: float) -> None:
+        self._wait_timer.cancel()
+        self._pending = None
+        ctrl = self.controller
+        sp = ctrl.step(t)
+        if not finite(sp.thrust, sp.rates_A):     # never expected: the core guarantees it
+            sp = ctrl.mapper.hold(t, 9.80665)
+        self.pub_setpoint.publish(setpoint_to_msg(sp, self.body_frame_id))
+        wall = time.monotonic()
+        self._last_t = t
+        self.steps += 1
+        rep = ctrl.report
+        w = self._win
+        w['steps'] += 1
+        w['modes'][rep.mode] += 1
+        w['compute_ms'].append(rep.compute_ms)
+        w['wall'].append(wall)
+        if wall - self._pending_wall <= self.cfg.mpc.dt:
+            w['on_time'] += 1
+        sol = rep.solution
+        if sol is not None:
+            w['solve_ms'].append(sol.solve_ms)
+            w['fallbacks'] += int(sol.fallback)
+        self.warn_once('hold', rep.mode == 'hold',
+                       'no relative state: hold setpoint (hover thrust, zero rates)',
+                       'relative state received: MPC active')
+        self.warn_once('static', rep.mode == 'static_gravity',
+                       'no platform estimate: MPC on the static-gravity model',
+                       'platform estimate received: full non-inertial model')
+        if self.publish_status and self.pub_status.get_subscription_count():
+            self._publish_status(t, sp, 1e3 * (wall - self._pending_wall))
+
+    def _publish_status(self, t: float, sp, wait_ms: float) -> None:
+        rep = self.controller.report
+        sol, wts = rep.solution, rep.weights
+        values = {'mode': rep.mode, 'compute_ms': rep.compute_ms, 'latency_ms': wait_ms,
+                  'thrust': sp.thrust, 'saturated': rep.saturated, 'tighten': rep.tighten}
+        values.update({f'rates_{a}': float(v) for a, v in zip('pqr', sp.rates_A, strict=True)})
+        values.update({f'u_G_{a}': float(v) for a, v in zip('xyz', rep.u_G, strict=True)})
+        values.update({f'd_G_{a}': float(v) for a, v in zip('xyz', rep.d_G, strict=True)})
+        if sol is not None:
+            values.update({'solve_ms': sol.solve_ms, 'iterations': sol.iterations,
+                           'status': sol.status, 'fallback': sol.fallback})
+        if wts is not None:
+            values.update({'eta': wts.eta, 'beta_comp': wts.beta_comp})
+            values.update({f'q_pos_{a}': float(v) for a, v in zip('xyz', wts.q_pos, strict=True)})
+            values.update({f'r_{a}': float(v) for a, v in zip('xyz', wts.r, strict=True)})
+        msg = DiagnosticArray()
+        msg.header.stamp = sec_to_stamp(t)
+        msg.header.frame_id = self.frame_id
+        level = OK if rep.mode == 'mpc' else WARN
+        msg.status = [diagnostic_status(self, level, rep.mode, values, name='mpc_step')]
+        self.pub_status.publish(msg)
+
+    # -- diagnostics ----------------------------------------------------------------------
+    def diagnostics(self):
+        now = self.now()
+        w = self._win
+        values = {}
+        values.update(self.rel_in.window(now))
+        values.update(self.plat_in.window(now))
+        solve = np.asarray(w['solve_ms']) if w['solve_ms'] else np.zeros(1)
+        comp = np.asarray(w['compute_ms']) if w['compute_ms'] else np.zeros(1)
+        periods = np.diff(w['wall']) * 1e3 if len(w['wall']) > 2 else np.zeros(1)
+        mode = self.controller.report.mode
+        values.update({
+            'mode': mode,
+            'steps (window)': w['steps'],
+            'mode mpc / static_gravity / hold (window)':
+                f"{w['modes']['mpc']} / {w['modes']['static_gravity']} / {w['modes']['hold']}",
+            'solve ms median': float(np.median(solve)),
+            'solve ms p99': float(np.percentile(solve, 99)),
+            'solve ms max': float(np.max(solve)),
+            'step ms median': float(np.median(comp)),
+            'step ms max': float(np.max(comp)),
+            'fallbacks (window)': w['fallbacks'],
+            'period ms mean': float(np.mean(periods)),
+            'period jitter ms (std)': float(np.std(periods)),
+            'on time fraction (window)': w['on_time'] / w['steps'] if w['steps'] else 1.0,
+            'input wait timeouts': self.wait_timeouts,
+            'late steps': self.late,
+            'missed ticks': self.missed,
+            'time-base restarts': self.restarts,
+            'rejected relative states': self.rel_in.dropped,
+            'relative states in a wrong frame': self.wrong_frame,
+            'rejected platform estimates': self.plat_in.dropped,
+            'unpaired platform halves': self.unpaired,
+            'references accepted / ignored': f'{self.ref_accepted} / {self.ref_dropped}',
+            'confidence c_ukf': self.confidence,
+        })
+        wts = self.controller.report.weights
+        if wts is not None:
+            values['eta'] = wts.eta
+            values['beta_comp'] = wts.beta_comp
+        self._win = {'modes': Counter(), 'solve_ms': [], 'compute_ms': [], 'fallbacks': 0,
+                     'wall': [], 'on_time': 0, 'steps': 0}
+        if self.steps == 0:
+            return WARN, 'no control tick yet (no clock?)', values
+        if mode == 'hold':
+            return WARN, 'no relative state: holding (hover thrust, zero rates)', values
+        if mode == 'static_gravity':
+            return WARN, 'no platform estimate: static-gravity model', values
+        if values['fallbacks (window)']:
+            return WARN, 'MPC solver fallbacks', values
+        return OK, 'mpc', values
+
+
+def main(args=None) -> int:
+    return run(MpcNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

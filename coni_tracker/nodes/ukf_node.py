@@ -1,0 +1,196 @@
+"""ukf_node: platform UKF over [omega_G, alpha_G, a_app_G] with the preview for the MPC.
+
+Subscribes the preprocessor's pair /ugv/platform/measured/{imu,accel} (paired by stamp).
+Publishes:
+  /ugv/platform/estimate/{twist,accel}  x_{k|k}, P_{k|k} per accepted measurement (stamp: the
+                                        measurement time; only when someone subscribes);
+  /ugv/platform/preview/{twist,accel}   the smoothed N_LA-step preview (eq. 2.10) the MPC
+                                        uses (stamp: the previewed time t + N_LA dt), for the
+                                        last measurement at or before each control tick
+                                        (`preview_on_ticks`, else for every measurement);
+  /ugv/platform/confidence              c_ukf (eq. 2.11), std_msgs/Float64, with the preview.
+The filter is `coni_tracker.platform.PlatformPipeline` fed at its measurement stage (without
+the UKF, variants no_ukf/mpc_only, estimate = preview = the raw measurement).
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped, AccelWithCovarianceStamped, TwistWithCovarianceStamped
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64
+
+from coni_tracker.nodes import interface
+from coni_tracker.nodes.base import (
+    OK,
+    WARN,
+    ConfigParameters,
+    DiagnosedNode,
+    InputMonitor,
+    TimeBaseWatch,
+    declare,
+    refuse_changes,
+    run,
+)
+from coni_tracker.nodes.conversions import (
+    estimate_is_valid,
+    estimate_to_msgs,
+    finite,
+    measurement_from_msgs,
+    stamp_ns,
+)
+from coni_tracker.platform import PlatformPipeline
+
+MAX_PENDING = 16
+"""Unpaired half-measurements kept while waiting for the other half (then dropped)."""
+
+
+class UkfNode(DiagnosedNode):
+    NODE_NAME = 'ukf'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.params = ConfigParameters(self, ('variant', 'preprocess', 'ukf', 'mpc'),
+                                       on_change=self._reconfigure)
+        self.frame_id = declare(self, 'frame_id', interface.UGV_FRAME,
+                                'frame of the outputs (the UGV frame G)', read_only=True)
+        stale = declare(self, 'stale_timeout', 0.05,
+                        'measurements older than this are reported stale',
+                        lo=0.001, hi=10.0, unit='s')
+        self.preview_on_ticks = declare(
+            self, 'preview_on_ticks', True,
+            'publish the preview only for the last measurement at or before each control tick '
+            'k * mpc.dt (what the MPC uses, as in-process); false: for every measurement')
+        self.add_on_set_parameters_callback(refuse_changes(['frame_id']))
+        self._build(self.params.cfg)
+        self.meas_in = InputMonitor('measurement', stale)
+        self.time_base = TimeBaseWatch()
+        self.unpaired = 0
+        self.published = 0
+        self._pending: dict[int, list] = {}
+        self.pub_est_twist = self.create_publisher(
+            TwistWithCovarianceStamped, interface.ESTIMATE_TWIST, interface.SENSOR_QOS)
+        self.pub_est_accel = self.create_publisher(
+            AccelWithCovarianceStamped, interface.ESTIMATE_ACCEL, interface.SENSOR_QOS)
+        self.pub_prev_twist = self.create_publisher(
+            TwistWithCovarianceStamped, interface.PREVIEW_TWIST, interface.SENSOR_QOS)
+        self.pub_prev_accel = self.create_publisher(
+            AccelWithCovarianceStamped, interface.PREVIEW_ACCEL, interface.SENSOR_QOS)
+        self.pub_conf = self.create_publisher(Float64, interface.CONFIDENCE, interface.SENSOR_QOS)
+        self.create_subscription(Imu, interface.MEASURED_IMU, self._on_imu, interface.SENSOR_QOS)
+        self.create_subscription(AccelStamped, interface.MEASURED_ACCEL, self._on_accel,
+                                 interface.SENSOR_QOS)
+
+    def _build(self, cfg) -> None:
+        self.cfg = cfg
+        self.pipeline = PlatformPipeline(cfg)
+        self._last_t: float | None = None
+        if hasattr(self, 'meas_in'):
+            self.meas_in.reset()
+
+    def _reconfigure(self, cfg) -> None:
+        self.get_logger().info('UKF settings changed: filter restarted')
+        self._build(cfg)
+
+    # -- pairing of the two halves of one measurement ----------------------------------------
+    def _on_imu(self, msg: Imu) -> None:
+        self._half(stamp_ns(msg.header.stamp), 0, msg)
+
+    def _on_accel(self, msg: AccelStamped) -> None:
+        self._half(stamp_ns(msg.header.stamp), 1, msg)
+
+    def _half(self, key: int, index: int, msg) -> None:
+        pair = self._pending.setdefault(key, [None, None])
+        pair[index] = msg
+        if pair[0] is not None and pair[1] is not None:
+            del self._pending[key]
+            for old in [k for k in self._pending if k < key]:   # the other half was lost
+                del self._pending[old]
+                self.unpaired += 1
+            self._on_measurement(pair[0], pair[1])
+        elif len(self._pending) > MAX_PENDING:
+            del self._pending[min(self._pending)]
+            self.unpaired += 1
+
+    # -- filter ---------------------------------------------------------------------------
+    def _on_measurement(self, imu: Imu, accel: AccelStamped) -> None:
+        meas = measurement_from_msgs(imu, accel, self.cfg.preprocess)
+        vals = (meas.t, meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G)
+        backwards = self._last_t is not None and meas.t <= self._last_t
+        if self.time_base.observe(backwards):
+            self.get_logger().warning('measurement time went back for good: filter restarted')
+            self._build(self.cfg)
+            backwards = False
+        if not finite(*vals) or backwards:
+            self.meas_in.drop()
+            self.get_logger().warning('dropped a non-finite or out-of-order measurement',
+                                      throttle_duration_sec=5.0)
+            return
+        ukf = self.pipeline.ukf
+        updates = ukf.updates if ukf is not None else 0
+        self.pipeline.on_measurement(meas)
+        if ukf is not None and ukf.updates == updates:   # refused by the filter
+            self.meas_in.drop()
+            return
+        self._last_t = meas.t
+        self.meas_in.accept(meas.t)
+        # the preview's smoothing runs at the rate preview() is called: only when published
+        publish_preview = not self.preview_on_ticks or self._serves_tick(meas.t)
+        preview = self.pipeline.estimate() if publish_preview or ukf is None else None
+        estimate = ukf.estimate() if ukf is not None else preview
+        if not all(estimate_is_valid(e) for e in (preview, estimate) if e is not None):
+            self.get_logger().error('non-finite filter output: restarting the filter')
+            self._build(self.cfg)
+            return
+        outputs = [(estimate, self.pub_est_twist, self.pub_est_accel)]
+        if publish_preview:
+            self.pub_conf.publish(Float64(data=float(preview.confidence)))
+            outputs.append((preview, self.pub_prev_twist, self.pub_prev_accel))
+        for est, pub_tw, pub_ac in outputs:
+            if pub_tw.get_subscription_count() or pub_ac.get_subscription_count():
+                tw, ac = estimate_to_msgs(est, self.frame_id)
+                pub_ac.publish(ac)
+                pub_tw.publish(tw)
+        self.published += 1
+
+    def _serves_tick(self, t: float) -> bool:
+        """True if the measurement at t is the last one at or before a control tick k dt, i.e.
+        a tick lies in [t, t + period) (quarter-period tolerance for jitter)."""
+        period = self.meas_in.period
+        if period is None:
+            return True
+        dt = self.cfg.mpc.dt
+        next_tick = math.ceil(t / dt - 1e-6) * dt
+        return next_tick < t + 0.75 * period
+
+    def diagnostics(self):
+        now = self.now()
+        ukf = self.pipeline.ukf
+        values = self.meas_in.window(now)
+        values['unpaired halves'] = self.unpaired
+        values['time-base restarts'] = self.time_base.restarts
+        values['published'] = self.published
+        values['variant'] = self.cfg.variant
+        if ukf is not None:
+            values.update({'initialised': ukf.initialised, 'updates': ukf.updates,
+                           'rejected by filter': ukf.rejected, 'resets (gaps)': ukf.resets,
+                           'covariance repairs': ukf.repairs})
+            if ukf.initialised:
+                values['confidence c_ukf'] = float(ukf.confidence())
+                values['trace P'] = float(np.trace(ukf.P))
+        if not self.meas_in.live(now):
+            return WARN, ('no measurement input' if self.meas_in.last is None
+                          else 'measurements stale'), values
+        if values['measurement dropped (window)']:
+            return WARN, 'dropped invalid measurements', values
+        return OK, 'ok', values
+
+
+def main(args=None) -> int:
+    return run(UkfNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,241 @@
+"""coni-tracker-demo: the full ROS 2 stack against the simulator, recorded to a rosbag2 (MCAP).
+
+    coni-tracker-demo [--scenario FILE] [--duration S] [--out DIR] [--mode lockstep|realtime]
+                      [--realtime-factor F]
+
+Starts the simulator and the three nodes as separate processes talking over DDS (localhost
+discovery, a random free ROS_DOMAIN_ID), records every topic to DIR/bag with a `BagRecorder`
+in this process, shows the simulated-time progress, and at the end stops the nodes (SIGINT),
+closes the bag and prints coni-tracker-eval's metrics computed from the bag (plots, metrics.json
+and series.npz in DIR; node logs in DIR/logs; recorder message counts in DIR/recorded.json).
+The last stdout line is the metrics JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import shutil
+import signal
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from coni_tracker.nodes import interface
+from coni_tracker.params import ConfigError
+from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
+
+ONBOARD_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface.PREVIEW_TWIST,
+                  interface.PREVIEW_ACCEL, interface.ESTIMATE_TWIST, interface.ESTIMATE_ACCEL,
+                  interface.CONFIDENCE, interface.SETPOINT, interface.MPC_STATUS,
+                  interface.MPC_CONFIG)
+"""Outputs of the onboard nodes the recorder must have subscribed before the simulator starts."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='coni-tracker-demo', description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', default='high_dynamic',
+                   help='scenario YAML or the name of a shipped one (default high_dynamic)')
+    p.add_argument('--duration', type=float, help='simulated seconds (default: the scenario\'s)')
+    p.add_argument('--out', type=Path, default=Path('out/demo'),
+                   help='output directory (default out/demo); DIR/bag is replaced')
+    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                   help='lockstep (default: results independent of machine load) or realtime')
+    p.add_argument('--realtime-factor', type=float, default=1.0,
+                   help='realtime mode: simulated seconds per wall second (default 1)')
+    p.add_argument('--config', type=Path, help='controller YAML (default: built-in defaults)')
+    p.add_argument('--params-file', type=Path,
+                   help='extra ROS parameters file, applied before the demo\'s own settings')
+    p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: a random free one)')
+    p.add_argument('--timeout', type=float, default=0.0,
+                   help='give up after this many wall seconds (default: 20 x duration + 60)')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    return p
+
+
+def demo_params(scenario_arg: str, scenario, args) -> dict:
+    """The ROS parameters of one demo run (the simulator's geometry for the controller)."""
+    config_file = str(args.config.resolve()) if args.config else ''
+    lockstep = args.mode == 'lockstep'
+    ref = scenario.reference
+    params = {
+        '/**': {'ros__parameters': {
+            'config_file': config_file,
+            'controller': {'preprocess': {'lever_arm': [float(v) for v in scenario.imu.lever_arm],
+                                          'mount_rpy': [float(v) for v in scenario.imu.mount_rpy]}},
+        }},
+        'imu_preprocessor': {'ros__parameters': {'use_sim_time': True}},
+        'ukf': {'ros__parameters': {'use_sim_time': True}},
+        'mpc': {'ros__parameters': {
+            'use_sim_time': True, 'lockstep': lockstep,
+            'reference_position': [float(v) for v in ref.position],
+            'reference_yaw': float(ref.yaw)}},
+        'sim': {'ros__parameters': {
+            'scenario': scenario_arg, 'duration': float(scenario.duration), 'mode': args.mode,
+            'realtime_factor': float(args.realtime_factor),
+            'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
+    }
+    return params
+
+
+def pick_domain(requested: int | None) -> int:
+    """`requested`, else a random domain in 1..101 with no participant seen on it."""
+    if requested is not None:
+        return requested
+    import rclpy
+    for _ in range(10):
+        domain = random.randint(1, 101)
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=domain,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        node = rclpy.create_node('coni_tracker_domain_probe', context=ctx)
+        time.sleep(0.6)
+        busy = [n for n in node.get_node_names() if n != 'coni_tracker_domain_probe']
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        if not busy:
+            return domain
+    return domain
+
+
+def _clean_bag_dir(bag: Path) -> None:
+    if not bag.exists():
+        return
+    looks_like_bag = (bag / 'metadata.yaml').exists() or any(bag.glob('*.mcap'))
+    if not looks_like_bag:
+        raise SystemExit(f'coni-tracker-demo: error: {bag} exists and is not a bag; '
+                         'choose another --out')
+    shutil.rmtree(bag)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from sim_bridge.scenario import load_scenario
+    try:
+        overrides = {'duration': args.duration} if args.duration else None
+        scenario = load_scenario(args.scenario, overrides)
+        if args.config:
+            from coni_tracker.config import load_controller_config
+            load_controller_config(args.config)
+    except ConfigError as exc:
+        print(f'coni-tracker-demo: error: {exc}', file=sys.stderr)
+        return 2
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / 'bag'
+    _clean_bag_dir(bag)
+    params_path = out / 'params.yaml'
+    params_path.write_text(yaml.safe_dump(demo_params(args.scenario, scenario, args),
+                                          sort_keys=False))
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    domain = pick_domain(args.domain_id)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from tqdm import tqdm
+
+    from coni_tracker.nodes.conversions import stamp_to_sec
+    from coni_tracker.tools.recorder import BagRecorder
+
+    def on_signal(signum, frame):
+        raise KeyboardInterrupt
+    for sig in (signal.SIGINT, signal.SIGTERM):     # also when started with SIGINT ignored
+        signal.signal(sig, on_signal)
+
+    rclpy.init(domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    recorder = BagRecorder(bag)
+    progress = {'t': 0.0}
+    recorder.create_subscription(Clock, interface.CLOCK,
+                                 lambda m: progress.__setitem__('t', stamp_to_sec(m.clock)),
+                                 interface.CLOCK_SUB_QOS)
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
+    group = ProcessGroup(log_dir=out / 'logs', new_session=True)
+    ros_args = []
+    if args.params_file:
+        ros_args += ['--params-file', str(args.params_file.resolve())]
+    ros_args += ['--params-file', str(params_path.resolve())]
+    timeout = args.timeout or 20.0 * scenario.duration + 60.0
+    print(f'coni-tracker-demo: {scenario.name}, {scenario.duration:g} s, {args.mode}, '
+          f'ROS_DOMAIN_ID={domain}, bag {bag}', file=sys.stderr)
+    wall0 = time.monotonic()
+    status = 'ok'
+    try:
+        for name in ONBOARD:
+            group.start(name, ros_args)
+        while not recorder.subscribed(ONBOARD_TOPICS):
+            executor.spin_once(timeout_sec=0.1)
+            _check_children(group, ONBOARD)
+            if time.monotonic() - wall0 > 60.0:
+                raise RuntimeError('the onboard nodes did not come up within 60 s')
+        group.start('sim', ros_args)
+        with tqdm(total=round(scenario.duration, 2), unit='sim s', disable=args.quiet,
+                  file=sys.stderr, bar_format='{l_bar}{bar}| {n:.2f}/{total:.2f} sim s '
+                                              '[{elapsed}<{remaining}]') as bar:
+            while group.alive('sim'):
+                executor.spin_once(timeout_sec=0.05)
+                bar.update(round(progress['t'] - bar.n, 2))
+                _check_children(group, ONBOARD)
+                if time.monotonic() - wall0 > timeout:
+                    raise RuntimeError(f'no end of simulation within {timeout:g} s')
+            bar.update(round(scenario.duration - bar.n, 2))
+        if group.poll().get('sim') != 0:
+            raise RuntimeError(f'the simulator failed:\n{group.tail("sim")}')
+        end = time.monotonic() + 1.0           # in-flight messages and the last diagnostics
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    except KeyboardInterrupt:
+        status = 'interrupted'
+    except RuntimeError as exc:
+        status = f'error: {exc}'
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):  # a second Ctrl-C must not cut the clean-up
+            signal.signal(sig, signal.SIG_IGN)
+        codes = group.stop()
+        recorder.close()
+        counts = dict(recorder.counts)
+        executor.shutdown()
+        recorder.destroy_node()
+        rclpy.try_shutdown()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    wall = time.monotonic() - wall0
+    (out / 'recorded.json').write_text(json.dumps({'counts': counts, 'exit_codes': codes,
+                                                   'domain_id': domain, 'wall_s': wall,
+                                                   'status': status}, indent=2))
+    failed = {n: c for n, c in codes.items() if c != 0}
+    print(f'coni-tracker-demo: {status}; {sum(counts.values())} messages on {len(counts)} '
+          f'topics in {wall:.1f} s wall; node exit codes {codes}', file=sys.stderr)
+    if status != 'ok':
+        return 130 if status == 'interrupted' else 1
+    if failed:
+        for name in failed:
+            print(f'--- {name} log (tail) ---\n{group.tail(name)}', file=sys.stderr)
+    from coni_tracker.tools.analyze import analyze, read_bag, write_outputs
+    series, metrics, info = analyze(read_bag(bag))
+    metrics['wall_s'] = wall
+    metrics['realtime_factor'] = scenario.duration / wall
+    write_outputs(series, metrics, info, out)
+    print(f"RMSE {100 * metrics['rmse']:.2f} cm, steady-state {100 * metrics['ss_rmse']:.2f} cm, "
+          f"max {100 * metrics['max_error']:.2f} cm, violations "
+          f"{100 * metrics['violations']:.1f} %, solve median {metrics['solve_ms']['median']:.2f}"
+          f" ms; plots in {out}", file=sys.stderr)
+    print(json.dumps(metrics))
+    return 1 if failed else 0
+
+
+def _check_children(group: ProcessGroup, names) -> None:
+    done = group.poll()
+    for name in names:
+        if name in done:
+            raise RuntimeError(f'{name} exited with code {done[name]}:\n{group.tail(name)}')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

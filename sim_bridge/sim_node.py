@@ -1,0 +1,324 @@
+"""sim_node: the closed-loop simulator (`sim_bridge.simulator.Simulator`) as a ROS node.
+
+Subscribes /uav/cmd/rate_thrust (geometry_msgs/TwistStamped: FLU body rates, collective
+mass-normalized thrust in twist.linear.z). Publishes the UGV IMU (/ugv/imu), the UAV state
+relative to G (/uav/relative/odom), world-frame truth of both vehicles (/sim/ugv/odom,
+/sim/uav/odom: nav_msgs/Odometry in `world`), the platform's true a_app_G and alpha_G
+(/sim/ugv/accel), the scenario (/sim/scenario, latched YAML) and /clock (simulated time).
+
+Modes:
+  lockstep  the simulation advances one control period (`period`) each time the controller
+            has answered the previous one (a setpoint stamped at or after the current time);
+            results do not depend on machine load. A missing answer is waited for up to
+            `lockstep_timeout` of wall time, then the previous setpoint is held (counted).
+  realtime  the simulation advances in `realtime_step` steps paced by the wall clock
+            (times `realtime_factor`); the latest setpoint is applied at each step.
+/clock is published once per `period` of simulated time, after that period's messages.
+Both start once `wait_for_subscribers` subscribers are matched on the IMU and relative-state
+topics and a setpoint publisher exists, plus `start_delay` for the rest of the graph, and
+finish at the scenario's end (`exit_at_end`: the process then exits after `linger`).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+import yaml
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_msgs.msg import String
+
+from coni_tracker.nodes import interface
+from coni_tracker.nodes.base import (
+    OK,
+    WARN,
+    DiagnosedNode,
+    StartupError,
+    declare,
+    run,
+)
+from coni_tracker.nodes.conversions import (
+    finite,
+    imu_sample_to_msg,
+    platform_truth_msg,
+    relative_state_to_odom,
+    sec_to_stamp,
+    setpoint_from_msg,
+    world_odom,
+)
+from coni_tracker.params import ConfigError, to_dict
+from coni_tracker.types import ImuSample
+from sim_bridge.scenario import load_scenario
+from sim_bridge.simulator import Simulator
+
+_EPS = 1e-9
+MODES = ('lockstep', 'realtime')
+MAX_CATCH_UP = 20
+"""Real-time mode: most simulation steps per timer callback when behind the wall clock; beyond
+that the simulation slips (runs slower than real time) instead of bursting."""
+
+
+class SimNode(DiagnosedNode):
+    NODE_NAME = 'sim'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        name = declare(self, 'scenario', 'high_dynamic',
+                       'scenario YAML path or the name of a shipped one', read_only=True)
+        duration = declare(self, 'duration', 0.0, 'simulated time (0: the scenario\'s)',
+                           lo=0.0, hi=3600.0, unit='s', read_only=True)
+        seed = declare(self, 'seed', -1, 'noise seed (-1: the scenario\'s)',
+                       lo=-1, hi=2 ** 31 - 1, read_only=True)
+        noise = declare(self, 'noise_scale', -1.0, 'noise scale (-1: the scenario\'s)',
+                        lo=-1.0, hi=100.0, read_only=True)
+        self.mode = declare(self, 'mode', 'lockstep', 'lockstep or realtime', choices=MODES,
+                            read_only=True)
+        self.period = declare(self, 'period', 0.01, 'the control period: lockstep step '
+                              '(simulated time per setpoint) and /clock period', lo=0.001,
+                              hi=0.1, unit='s', read_only=True)
+        self.rt_step = declare(self, 'realtime_step', 0.005, 'realtime: simulation step',
+                               lo=0.001, hi=0.1, unit='s', read_only=True)
+        self.rt_factor = declare(self, 'realtime_factor', 1.0,
+                                 'realtime: simulated seconds per wall second',
+                                 lo=0.01, hi=100.0, read_only=True)
+        self.truth_rate = declare(self, 'truth_rate', 100.0, 'rate of the truth topics',
+                                  lo=1.0, hi=1000.0, unit='Hz', read_only=True)
+        self.start_delay = declare(self, 'start_delay', 1.0, 'wall time between the graph '
+                                   'being ready and the start', lo=0.0, hi=60.0, unit='s',
+                                   read_only=True)
+        self.wait_subs = declare(self, 'wait_for_subscribers', 1,
+                                 'subscribers to wait for on the IMU and relative-state topics '
+                                 '(0: start at once)', lo=0, hi=100, read_only=True)
+        self.lockstep_timeout = declare(self, 'lockstep_timeout', 2.0,
+                                        'lockstep: wall time to wait for a setpoint before '
+                                        'holding the previous one', lo=0.01, hi=600.0, unit='s')
+        self.exit_at_end = declare(self, 'exit_at_end', True,
+                                   'exit the process when the scenario ends', read_only=True)
+        self.linger = declare(self, 'linger', 0.5, 'wall time between the end and the exit '
+                              '(lets subscribers receive the last messages)', lo=0.0, hi=60.0,
+                              unit='s', read_only=True)
+        self.frames = {k: declare(self, f'{k}_frame', v, f'frame id of the {k}', read_only=True)
+                       for k, v in (('world', interface.WORLD_FRAME),
+                                    ('ugv', interface.UGV_FRAME),
+                                    ('imu', interface.UGV_IMU_FRAME),
+                                    ('uav', interface.UAV_FRAME))}
+        self.add_post_set_parameters_callback(self._on_params)
+        if self.get_parameter('use_sim_time').value:
+            raise StartupError('parameter use_sim_time: the simulator publishes /clock and '
+                               'must run on wall time')
+        overrides = {}
+        if duration > 0.0:
+            overrides['duration'] = duration
+        if seed >= 0:
+            overrides['seed'] = seed
+        if noise >= 0.0:
+            overrides['noise.scale'] = noise
+        try:
+            self.scenario = load_scenario(name, overrides)
+        except ConfigError as exc:
+            raise StartupError(f'parameter scenario: {exc}') from None
+        self.sim = Simulator(self.scenario)
+        n = self.scenario.noise
+        self._imu_var = ((n.scale * n.gyro) ** 2, (n.scale * n.accel) ** 2)
+        self._rel_sigma = (n.scale * n.position, n.scale * n.velocity, n.scale * n.attitude)
+        self.command = None
+        self.setpoints = self.rejected = self.lockstep_timeouts = self.behind = 0
+        self.state = 'waiting'
+        self.finished = Future()
+        self._ready_since: float | None = None
+        self._awaiting: float | None = None      # lockstep: sim time whose setpoint we await
+        self._await_wall = 0.0
+        self._wall0 = self._start_wall = 0.0   # real-time anchor (slips when behind); start
+        self._next_truth = 0
+        self._next_clock = 0
+        self._end_wall: float | None = None
+        self._period_wall: list[float] = []
+
+        self.pub_imu = self.create_publisher(Imu, interface.UGV_IMU, interface.SENSOR_QOS)
+        self.pub_rel = self.create_publisher(Odometry, interface.RELATIVE_ODOM,
+                                             interface.SENSOR_QOS)
+        self.pub_ugv = self.create_publisher(Odometry, interface.SIM_UGV_ODOM,
+                                             interface.COMMAND_QOS)
+        self.pub_uav = self.create_publisher(Odometry, interface.SIM_UAV_ODOM,
+                                             interface.COMMAND_QOS)
+        self.pub_accel = self.create_publisher(AccelStamped, interface.SIM_UGV_ACCEL,
+                                               interface.COMMAND_QOS)
+        self.pub_clock = self.create_publisher(Clock, interface.CLOCK, interface.CLOCK_PUB_QOS)
+        self.pub_scenario = self.create_publisher(String, interface.SIM_SCENARIO,
+                                                  interface.LATCHED_QOS)
+        self.sub_setpoint = self.create_subscription(TwistStamped, interface.SETPOINT,
+                                                     self._on_setpoint, interface.COMMAND_QOS)
+        self.pub_scenario.publish(String(data=yaml.safe_dump(to_dict(self.scenario),
+                                                             sort_keys=False)))
+        self._control_timer = self.create_timer(0.05, self._on_control, clock=self._steady)
+        self._rt_timer = None
+        self.get_logger().info(f'scenario {self.scenario.name}: {self.scenario.duration:g} s, '
+                               f'{self.mode} mode')
+
+    def _on_params(self, params) -> None:
+        for p in params:
+            if p.name == 'lockstep_timeout':
+                self.lockstep_timeout = float(p.value)
+
+    # -- start, watchdog, end --------------------------------------------------------------
+    def _graph_ready(self) -> bool:
+        if self.wait_subs == 0:
+            return True
+        return (self.pub_imu.get_subscription_count() >= self.wait_subs
+                and self.pub_rel.get_subscription_count() >= self.wait_subs
+                and self.sub_setpoint.get_publisher_count() >= 1)
+
+    def _on_control(self) -> None:
+        now = time.monotonic()
+        if self.state == 'waiting':
+            if not self._graph_ready():
+                self._ready_since = None
+                return
+            if self._ready_since is None:
+                self._ready_since = now
+            if now - self._ready_since >= self.start_delay:
+                self._start()
+        elif self.state == 'running' and self.mode == 'lockstep':
+            if self._awaiting is not None and now - self._await_wall > self.lockstep_timeout:
+                self.lockstep_timeouts += 1
+                self.get_logger().warning(
+                    f'no setpoint for t = {self._awaiting:.3f} s within '
+                    f'{self.lockstep_timeout:g} s: holding the previous one',
+                    throttle_duration_sec=5.0)
+                self._lockstep_advance()
+        elif self.state == 'done' and self.exit_at_end and not self.finished.done():
+            if now - self._end_wall >= self.linger:
+                self.finished.set_result(True)
+
+    def _start(self) -> None:
+        self.state = 'running'
+        self._wall0 = self._start_wall = time.monotonic()
+        self._publish(self.sim.advance(None, 0.0))
+        if self.mode == 'lockstep':
+            self._await(self.sim.t)
+        else:
+            self._rt_timer = self.create_timer(self.rt_step, self._on_realtime,
+                                               clock=self._steady)
+        self.get_logger().info('simulation started')
+
+    def _finish(self) -> None:
+        self.state = 'done'
+        self._awaiting = None
+        self._end_wall = time.monotonic()
+        if self._rt_timer is not None:
+            self._rt_timer.cancel()
+        wall = self._end_wall - self._start_wall
+        self.get_logger().info(
+            f'simulation finished: {self.sim.t:.2f} s simulated in {wall:.1f} s wall '
+            f'(x{self.sim.t / max(wall, 1e-9):.2f}), {self.setpoints} setpoints, '
+            f'{self.rejected} rejected, {self.lockstep_timeouts} lockstep timeouts')
+
+    # -- stepping ---------------------------------------------------------------------------
+    def _on_setpoint(self, msg: TwistStamped) -> None:
+        sp = setpoint_from_msg(msg)
+        if not finite(sp.t, sp.thrust, sp.rates_A):
+            self.rejected += 1
+            self.get_logger().warning('dropped a non-finite setpoint', throttle_duration_sec=5.0)
+            return
+        self.setpoints += 1
+        self.command = sp
+        if (self.mode == 'lockstep' and self._awaiting is not None
+                and sp.t >= self._awaiting - 1e-6):
+            self._lockstep_advance()
+
+    def _await(self, t: float) -> None:
+        self._awaiting = t
+        self._await_wall = time.monotonic()
+
+    def _lockstep_advance(self) -> None:
+        self._period_wall.append(time.monotonic() - self._await_wall)
+        self._awaiting = None
+        step = min(self.period, self.scenario.duration - self.sim.t)
+        self._publish(self.sim.advance(self.command, step))
+        if self.sim.t >= self.scenario.duration - _EPS:
+            self._finish()
+        else:
+            self._await(self.sim.t)
+
+    def _on_realtime(self) -> None:
+        if self.state != 'running':
+            return
+        target = (time.monotonic() - self._wall0) * self.rt_factor
+        n = 0
+        while self.sim.t + self.rt_step <= target + _EPS and n < MAX_CATCH_UP:
+            step = min(self.rt_step, self.scenario.duration - self.sim.t)
+            self._publish(self.sim.advance(self.command, step))
+            n += 1
+            if self.sim.t >= self.scenario.duration - _EPS:
+                self._finish()
+                return
+        if n > 1:
+            self.behind += n - 1
+        if self.sim.t + self.rt_step <= target + _EPS:   # too far behind: slip, do not burst
+            self._wall0 += (target - self.sim.t) / self.rt_factor
+
+    def _publish(self, msgs) -> None:
+        """Sensor messages (in time order), truth on its grid, then /clock."""
+        ugv, uav = self.frames['ugv'], self.frames['uav']
+        for m in msgs:
+            if isinstance(m, ImuSample):
+                self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
+            else:
+                self.pub_rel.publish(relative_state_to_odom(m, ugv, uav, *self._rel_sigma))
+        t = self.sim.t
+        if t + _EPS >= self._next_truth / self.truth_rate and self._truth_wanted():
+            self._publish_truth()
+            self._next_truth = math.floor(t * self.truth_rate + 1e-6) + 1
+        if t + _EPS >= self._next_clock * self.period:
+            self.pub_clock.publish(Clock(clock=sec_to_stamp(t)))
+            self._next_clock = math.floor(t / self.period + 1e-6) + 1
+
+    def _truth_wanted(self) -> bool:
+        return any(p.get_subscription_count() for p in (self.pub_ugv, self.pub_uav,
+                                                         self.pub_accel))
+
+    def _publish_truth(self) -> None:
+        tr = self.sim.truth()
+        world = self.frames['world']
+        g, a = tr.ugv, tr.uav
+        self.pub_ugv.publish(world_odom(tr.t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
+                                        self.frames['ugv']))
+        self.pub_uav.publish(world_odom(tr.t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
+                                        self.frames['uav']))
+        self.pub_accel.publish(platform_truth_msg(tr.t, tr.a_app_G, tr.alpha_G,
+                                                  self.frames['ugv']))
+
+    # -- diagnostics ------------------------------------------------------------------------
+    def diagnostics(self):
+        wall = time.monotonic() - self._start_wall if self.state != 'waiting' else 0.0
+        periods = np.asarray(self._period_wall) * 1e3 if self._period_wall else np.zeros(1)
+        self._period_wall = []
+        values = {
+            'mode': self.mode, 'state': self.state, 'scenario': self.scenario.name,
+            'sim time [s]': self.sim.t, 'duration [s]': self.scenario.duration,
+            'realtime factor': self.sim.t / wall if wall > 0 else 0.0,
+            'setpoints received': self.setpoints, 'setpoints rejected': self.rejected,
+            'lockstep timeouts': self.lockstep_timeouts, 'steps behind wall clock': self.behind,
+            'wall ms per period median': float(np.median(periods)),
+            'wall ms per period max': float(np.max(periods)),
+            'imu subscribers': self.pub_imu.get_subscription_count(),
+            'relative-state subscribers': self.pub_rel.get_subscription_count(),
+        }
+        if self.state == 'waiting':
+            return WARN, 'waiting for subscribers', values
+        if self.rejected or self.lockstep_timeouts:
+            return WARN, 'setpoints missing or rejected', values
+        return OK, self.state, values
+
+
+def main(args=None) -> int:
+    return run(SimNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,160 @@
+"""End to end over Fast DDS: the four nodes as separate processes, recorded to a bag.
+
+`coni-tracker-demo` flies 10 s of high_dynamic in lockstep; the RMSE is computed from the
+truth in the bag, and the bag is checked with rosbags and with an independent MCAP reader.
+"""
+import json
+import signal
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+import ros_support
+
+from coni_tracker.nodes import interface
+
+ros_support.isolate()
+
+DURATION = 10.0
+RMSE_BOUND = 0.05   # m; run_closed_loop gives 0.017 m on this scenario
+REQUIRED = {
+    interface.UGV_IMU: 'sensor_msgs/msg/Imu', interface.MEASURED_IMU: 'sensor_msgs/msg/Imu',
+    interface.MEASURED_ACCEL: 'geometry_msgs/msg/AccelStamped',
+    interface.ESTIMATE_TWIST: 'geometry_msgs/msg/TwistWithCovarianceStamped',
+    interface.ESTIMATE_ACCEL: 'geometry_msgs/msg/AccelWithCovarianceStamped',
+    interface.PREVIEW_TWIST: 'geometry_msgs/msg/TwistWithCovarianceStamped',
+    interface.PREVIEW_ACCEL: 'geometry_msgs/msg/AccelWithCovarianceStamped',
+    interface.CONFIDENCE: 'std_msgs/msg/Float64', interface.RELATIVE_ODOM: 'nav_msgs/msg/Odometry',
+    interface.SETPOINT: 'geometry_msgs/msg/TwistStamped',
+    interface.MPC_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
+    interface.MPC_CONFIG: 'std_msgs/msg/String', interface.SIM_UGV_ODOM: 'nav_msgs/msg/Odometry',
+    interface.SIM_UAV_ODOM: 'nav_msgs/msg/Odometry',
+    interface.SIM_UGV_ACCEL: 'geometry_msgs/msg/AccelStamped',
+    interface.SIM_SCENARIO: 'std_msgs/msg/String', interface.CLOCK: 'rosgraph_msgs/msg/Clock',
+    interface.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo')
+    proc = subprocess.run(
+        [sys.executable, '-m', 'coni_tracker.tools.demo', '--scenario', 'high_dynamic',
+         '--duration', str(DURATION), '--out', str(out), '--quiet'],
+        capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads(proc.stdout.strip().splitlines()[-1])
+    return out, metrics, json.loads((out / 'recorded.json').read_text()), proc
+
+
+def test_four_processes_track_within_the_bound(demo):
+    out, metrics, recorded, _ = demo
+    assert recorded['exit_codes'] == {'imu_preprocessor': 0, 'ukf': 0, 'mpc': 0, 'sim': 0}
+    assert metrics['steps'] == metrics['steps_expected'] == round(DURATION / 0.01)
+    assert metrics['rmse'] < RMSE_BOUND
+    assert metrics['mode_fraction']['mpc'] > 0.99
+    assert metrics['rejected_messages'] == 0
+    for png in ('error.png', 'trajectory.png', 'inputs.png', 'scheduling.png', 'estimation.png'):
+        assert (out / png).stat().st_size > 10_000
+    for log in (out / 'logs').glob('*.log'):
+        assert 'Traceback' not in log.read_text(), log.name
+
+
+def test_bag_is_complete_and_readable_by_rosbags(demo):
+    from rosbags.highlevel import AnyReader
+    out, _, recorded, _ = demo
+    counts = recorded['counts']
+    with AnyReader([out / 'bag']) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        in_bag = {c.topic: c.msgcount for c in reader.connections}
+        assert all(topics.get(t) == ty for t, ty in REQUIRED.items()), topics
+        assert in_bag == {t: n for t, n in counts.items()}      # every received message written
+        n_imu, n_ctrl = round(DURATION * 200) + 1, round(DURATION * 100) + 1
+        # reliable topics: exactly what was published
+        assert in_bag[interface.CLOCK] == in_bag[interface.SIM_UAV_ODOM] == n_ctrl
+        assert in_bag[interface.SIM_UGV_ODOM] == in_bag[interface.SIM_UGV_ACCEL] == n_ctrl
+        assert in_bag[interface.SETPOINT] == in_bag[interface.MPC_STATUS] >= n_ctrl - 1
+        assert in_bag[interface.SIM_SCENARIO] == in_bag[interface.MPC_CONFIG] == 1
+        # best-effort streams (SensorDataQoS): all of them unless the recorder was starved
+        assert 0.99 * n_imu <= in_bag[interface.UGV_IMU] <= n_imu
+        assert 0.99 * (n_imu - 1) <= in_bag[interface.MEASURED_IMU] <= n_imu - 1  # 1st seeds
+        assert 0.99 * n_ctrl <= in_bag[interface.RELATIVE_ODOM] <= n_ctrl
+        assert 0.99 * (n_ctrl - 1) <= in_bag[interface.PREVIEW_TWIST] <= n_ctrl
+        conn = next(c for c in reader.connections if c.topic == interface.SETPOINT)
+        for _, _, raw in reader.messages(connections=[conn]):
+            sp = reader.deserialize(raw, conn.msgtype)
+            assert sp.header.frame_id == 'uav'
+            assert sp.twist.linear.x == sp.twist.linear.y == 0.0 and 2.0 <= sp.twist.linear.z
+    meta = (out / 'bag' / 'metadata.yaml').read_text()
+    assert 'storage_identifier: mcap' in meta and 'version: 9' in meta
+
+
+def test_bag_is_readable_by_an_independent_mcap_reader(demo):
+    pytest.importorskip('mcap_ros2')
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    out, _, recorded, _ = demo
+    counts: dict[str, int] = {}
+    frames = set()
+    with open(next((out / 'bag').glob('*.mcap')), 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        for schema, channel, _, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
+            if channel.topic == interface.RELATIVE_ODOM:
+                frames.add((decoded.header.frame_id, decoded.child_frame_id))
+    assert counts == {t: n for t, n in recorded['counts'].items() if n}
+    assert frames == {('ugv', 'uav')}
+
+
+def test_analyze_reproduces_the_demo_metrics(demo, tmp_path):
+    out, metrics, _, _ = demo
+    proc = subprocess.run([sys.executable, '-m', 'coni_tracker.tools.analyze', str(out / 'bag'),
+                           '--out', str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    again = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert again['rmse'] == metrics['rmse'] and again['steps'] == metrics['steps']
+    assert (tmp_path / 'error.png').exists()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_node_shuts_down_cleanly_on_a_signal(sig):
+    proc = subprocess.Popen([sys.executable, '-m', 'coni_tracker.nodes.ukf_node'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
+    seen = []
+    with ros_support.ros_context() as ctx:
+        node = Node('shutdown_probe', context=ctx)
+        node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, seen.append,
+                                 QoSProfile(depth=10))
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        up = ros_support.spin_until(executor, lambda: len(seen) > 0, 30.0)   # the node is up
+        executor.shutdown()
+        node.destroy_node()
+    assert up, 'the node did not come up'
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0
+    assert 'Traceback' not in err
+
+
+@pytest.mark.slow
+def test_realtime_mode_tracks_when_the_machine_keeps_up(tmp_path):
+    """The simulator paced by the wall clock (at a quarter of real time, so that a loaded
+    2-core machine keeps up: the four nodes and the recorder need ~1.7 cores at full speed)."""
+    proc = subprocess.run(
+        [sys.executable, '-m', 'coni_tracker.tools.demo', '--duration', '6', '--mode',
+         'realtime', '--realtime-factor', '0.25', '--out', str(tmp_path), '--quiet'],
+        capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert metrics['steps'] >= 0.98 * metrics['steps_expected']
+    assert metrics['rmse'] < RMSE_BOUND

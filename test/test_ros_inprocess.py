@@ -1,0 +1,109 @@
+"""All four nodes in one executor, the simulator in lockstep: the same flight as in-process.
+
+The ROS graph (messages, QoS, pairing by stamp, the MPC's tick logic) must not change the
+closed loop: against `run_closed_loop` on the same scenario the RMSE agrees within 10 %.
+"""
+import time
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+import ros_support
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import (
+    AccelStamped,
+    AccelWithCovarianceStamped,
+    PoseStamped,
+    TwistWithCovarianceStamped,
+)
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from std_msgs.msg import String
+
+from coni_tracker.config import ControllerConfig
+from coni_tracker.nodes import interface
+from coni_tracker.nodes.composed import build
+from coni_tracker.tools.analyze import TOPICS, analyze
+from sim_bridge.closed_loop import run_closed_loop
+from sim_bridge.scenario import load_scenario
+
+ros_support.isolate()
+
+SCENARIO, DURATION = 'high_dynamic', 6.0
+TYPES = {'ugv': Odometry, 'uav': Odometry, 'ugv_accel': AccelStamped, 'status': DiagnosticArray,
+         'scenario': String, 'config': String, 'preview_twist': TwistWithCovarianceStamped,
+         'preview_accel': AccelWithCovarianceStamped, 'relative': Odometry,
+         'reference': PoseStamped, 'diagnostics': DiagnosticArray}
+
+
+def collector(ctx, msgs):
+    """A node that keeps every message of the analysed topics (coni_tracker.tools.analyze)."""
+    node = Node('collector', context=ctx)
+    for key, topic in TOPICS.items():
+        if key in ('preview_twist', 'preview_accel', 'relative'):
+            qos = interface.SENSOR_QOS
+        elif key in ('scenario', 'config'):
+            qos = interface.LATCHED_QOS
+        else:
+            qos = QoSProfile(depth=1000)
+        node.create_subscription(TYPES[key], topic,
+                                 lambda m, topic=topic: msgs[topic].append(m), qos)
+    return node
+
+
+@pytest.fixture(scope='module')
+def ros_run():
+    """The scenario flown by the composed graph; (series, metrics, wall seconds)."""
+    msgs = defaultdict(list)
+    sim_time = [Parameter('use_sim_time', value=True)]
+    with ros_support.ros_context() as ctx:
+        nodes = build(True, context=ctx, overrides={
+            'imu_preprocessor': sim_time, 'ukf': sim_time,
+            'mpc': [*sim_time, Parameter('lockstep', value=True)],
+            'sim': [Parameter('scenario', value=SCENARIO), Parameter('duration', value=DURATION),
+                    Parameter('start_delay', value=0.5)]})
+        nodes.append(collector(ctx, msgs))
+        executor = SingleThreadedExecutor(context=ctx)
+        for node in nodes:
+            executor.add_node(node)
+        sim = nodes[3]
+        wall0 = time.monotonic()
+        executor.spin_until_future_complete(sim.finished, timeout_sec=240)
+        wall = time.monotonic() - wall0
+        assert sim.finished.done(), f'simulation did not finish (t = {sim.sim.t:.2f} s)'
+        counters = {'lockstep_timeouts': sim.lockstep_timeouts, 'mpc_late': nodes[2].late,
+                    'mpc_wait_timeouts': nodes[2].wait_timeouts}
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+    series, metrics, _ = analyze(msgs)
+    return series, metrics, wall, counters
+
+
+def test_lockstep_graph_tracks_like_run_closed_loop(ros_run):
+    series, metrics, wall, counters = ros_run
+    ref = run_closed_loop(load_scenario(SCENARIO, {'duration': DURATION}), ControllerConfig())
+    n = round(DURATION / 0.01)
+    assert metrics['steps'] == n == len(ref.series['t'])
+    assert np.allclose(series['t'], ref.series['t'], atol=1e-9)
+    assert metrics['rmse'] == pytest.approx(ref.metrics['rmse'], rel=0.10)
+    assert metrics['max_error'] == pytest.approx(ref.metrics['max_error'], rel=0.25)
+    assert metrics['mode_fraction']['mpc'] >= 0.99
+    assert counters == {'lockstep_timeouts': 0, 'mpc_late': 0, 'mpc_wait_timeouts': 0}
+    print(f"\nROS lockstep RMSE {metrics['rmse']:.4f} m vs run_closed_loop "
+          f"{ref.metrics['rmse']:.4f} m ({wall:.1f} s wall for {DURATION:g} s)")
+
+
+def test_the_graph_publishes_finite_setpoints_and_estimates(ros_run):
+    series, _, _, _ = ros_run
+    for key in ('thrust', 'rates', 'u_G', 'omega_est', 'a_app_est'):
+        assert np.all(np.isfinite(series[key][2:])), key
+    # the platform preview follows the truth (the UKF runs behind the graph)
+    err = np.abs(series['omega_est'][50:, 2] - series['omega_G'][50:, 2])
+    assert np.median(err) < 0.15
