@@ -27,7 +27,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from coni_tracker.config import ControllerConfig, load_controller_config
@@ -360,29 +360,35 @@ class DiagnosedNode(Node):
 
 
 # -- entry points ------------------------------------------------------------------------------
-def run(node_factory, args=None) -> int:
-    """The console-script body: init, build the node, spin, clean shutdown on SIGINT/SIGTERM.
+def run(node_factory, args=None, name: str | None = None) -> int:
+    """The console-script body: init, build the node(s), spin, clean shutdown on SIGINT/SIGTERM.
 
-    A node with a `finished` future (the simulator) spins until it completes. Start-up errors
-    (bad parameter, bad config) are logged as FATAL without a traceback; exit code 2.
+    `node_factory()` returns one node or a list of them (one executor for all). When the last
+    node has a `finished` future (the simulator) the executor spins until it completes.
+    Start-up errors (bad parameter, bad config) are logged as FATAL without a traceback under
+    `name` (default: the factory's NODE_NAME); exit code 2.
     """
     from coni_tracker.runtime import limit_blas_threads
     rclpy.init(args=args)
     limit_blas_threads()
-    node = None
+    executor = SingleThreadedExecutor()
+    nodes = []
     code = 0
     try:
-        node = node_factory()
-        finished = getattr(node, 'finished', None)
+        built = node_factory()
+        nodes = list(built) if isinstance(built, (list, tuple)) else [built]
+        for node in nodes:
+            executor.add_node(node)
+        finished = getattr(nodes[-1], 'finished', None)
         if finished is not None:
-            rclpy.spin_until_future_complete(node, finished)
+            executor.spin_until_future_complete(finished)
         else:
-            rclpy.spin(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (StartupError, ParameterException) as exc:
-        rclpy.logging.get_logger(getattr(node_factory, 'NODE_NAME', 'coni_tracker')).fatal(
-            str(exc))
+        logger = name or getattr(node_factory, 'NODE_NAME', 'coni_tracker')
+        rclpy.logging.get_logger(logger).fatal(str(exc))
         code = 2
     except Exception:
         if rclpy.ok():
@@ -390,7 +396,8 @@ def run(node_factory, args=None) -> int:
         # a signal shut the context down while a callback was publishing: a clean stop
     finally:
         ignore_signals()
-        if node is not None:
+        executor.shutdown()
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -10,12 +10,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
-from coni_tracker.nodes.base import StartupError, ignore_signals
+from coni_tracker.nodes.base import run
 from coni_tracker.nodes.imu_preprocessor_node import ImuPreprocessorNode
 from coni_tracker.nodes.mpc_node import MpcNode
 from coni_tracker.nodes.ukf_node import UkfNode
@@ -34,40 +31,11 @@ def build(with_sim: bool = True, context=None, overrides: dict | None = None) ->
 
 
 def main(args=None) -> int:
-    from coni_tracker.runtime import limit_blas_threads
     argv = remove_ros_args(sys.argv if args is None else args)
     p = argparse.ArgumentParser(prog='composed_node', description=__doc__.splitlines()[0])
     p.add_argument('--no-sim', action='store_true', help='only the three onboard nodes')
     opts = p.parse_args(argv[1:])
-    rclpy.init(args=args)
-    limit_blas_threads()
-    nodes = []
-    code = 0
-    executor = SingleThreadedExecutor()
-    try:
-        nodes = build(not opts.no_sim)
-        for node in nodes:
-            executor.add_node(node)
-        finished = getattr(nodes[-1], 'finished', None)
-        if finished is not None:
-            executor.spin_until_future_complete(finished)
-        else:
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (StartupError, ParameterException) as exc:
-        rclpy.logging.get_logger('composed_node').fatal(str(exc))
-        code = 2
-    except Exception:
-        if rclpy.ok():
-            raise
-    finally:
-        ignore_signals()
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run(lambda: build(not opts.no_sim), args, name='composed_node')
 
 
 if __name__ == '__main__':
