@@ -114,8 +114,7 @@ class MpcNode(DiagnosedNode):
         self._pending: float | None = None          # tick time waiting for its inputs
         self._pending_wall = 0.0
         self._last_t: float | None = None
-        self._win = {'modes': Counter(), 'solve_ms': [], 'compute_ms': [], 'fallbacks': 0,
-                     'wall': [], 'on_time': 0, 'steps': 0}
+        self._win = _new_window()
 
         self.pub_setpoint = self.create_publisher(TwistStamped, interface.SETPOINT,
                                                   interface.COMMAND_QOS)
@@ -414,8 +413,7 @@ class MpcNode(DiagnosedNode):
         if wts is not None:
             values['eta'] = wts.eta
             values['beta_comp'] = wts.beta_comp
-        self._win = {'modes': Counter(), 'solve_ms': [], 'compute_ms': [], 'fallbacks': 0,
-                     'wall': [], 'on_time': 0, 'steps': 0}
+        self._win = _new_window()
         if self.steps == 0:
             return WARN, 'no control tick yet (no clock?)', values
         if mode == 'hold':
@@ -425,6 +423,12 @@ class MpcNode(DiagnosedNode):
         if values['fallbacks (window)']:
             return WARN, 'MPC solver fallbacks', values
         return OK, 'mpc', values
+
+
+def _new_window() -> dict:
+    """Per-diagnostics-window accumulators of the control loop."""
+    return {'modes': Counter(), 'solve_ms': [], 'compute_ms': [], 'fallbacks': 0,
+            'wall': [], 'on_time': 0, 'steps': 0}
 
 
 def main(args=None) -> int:
