@@ -8,7 +8,7 @@ PACKAGE = 'coni_tracker'
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.tools', 'sim_bridge'],
+    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.px4', f'{PACKAGE}.tools', 'sim_bridge'],
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
