@@ -1,0 +1,451 @@
+"""The offboard bridge to PX4 over MAVLink 2, without ROS: setpoints out, vehicle state in.
+
+    bridge = Px4Bridge(BridgeConfig(url='udpin:127.0.0.1:14540'), log=print)
+    bridge.spin_once(now)                        # read the link, heartbeat, watchdog, engage
+    bridge.forward(now, stamp, thrust, rates_A)  # one controller setpoint, sent at once
+
+Out: a HEARTBEAT every `heartbeat_period` (MAV_TYPE_ONBOARD_CONTROLLER) and one
+SET_ATTITUDE_TARGET per valid setpoint: type_mask ATTITUDE_IGNORE (128), identity quaternion
+in the ignored field, body rates FLU -> FRD (p, -q, -r), normalized thrust from the
+`ThrustModel`, time_boot_ms = the setpoint's stamp in ms (PX4 does not use it; the simulator's
+PX4 stand-in paces its lockstep with it). In: HEARTBEAT (mode, armed, link liveness),
+ATTITUDE_QUATERNION, LOCAL_POSITION_NED, COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER).
+
+Time `now` is injected (the node's clock); nothing here sleeps or spawns threads.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from coni_tracker.frames import GRAVITY, flu_to_frd, quat_to_rot, rot_to_rpy
+from coni_tracker.px4 import mav
+from coni_tracker.px4.config import BridgeConfig
+from coni_tracker.px4.thrust import ThrustModel
+
+mavlink = mav.mavlink
+
+ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE   # 128
+IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
+MAX_MESSAGES_PER_SPIN = 500
+HOVER_PARAM = 'MPC_THR_HOVER'
+ARM_MAGIC_FORCE = 21196
+
+
+@dataclass
+class VehicleState:
+    """What the autopilot last told us (NED/FRD as received; None: not heard yet)."""
+    heartbeat_t: float | None = None
+    custom_mode: int = 0
+    mode: str = 'UNKNOWN'
+    armed: bool = False
+    system_status: int = 0
+    q_NED_FRD: np.ndarray | None = None
+    rates_FRD: np.ndarray | None = None
+    attitude_t: float | None = None
+    p_NED: np.ndarray | None = None
+    v_NED: np.ndarray | None = None
+    position_t: float | None = None
+
+    @property
+    def offboard(self) -> bool:
+        return mav.px4_mode(self.custom_mode)[0] == mav.MAIN_OFFBOARD
+
+
+@dataclass
+class PendingCommand:
+    """A COMMAND_LONG awaiting its ACK, then the HEARTBEAT that confirms it."""
+    name: str
+    command: int
+    params: tuple[float, ...]
+    confirm: object                       # VehicleState -> bool
+    sent_t: float = 0.0
+    attempts: int = 0
+    acked_t: float | None = None
+    retry_t: float | None = None          # refused: resend at this time
+
+
+@dataclass
+class BridgeStats:
+    setpoints_in: int = 0
+    forwarded: int = 0
+    invalid: int = 0
+    not_forwarded: int = 0                # valid but no link (or watchdog stop) at the time
+    throttle_clipped: int = 0
+    descend_sent: int = 0
+    messages_in: int = 0
+    foreign: int = 0
+    bad_messages: int = 0                 # CRC, framing or signature errors
+    link_losses: int = 0
+    watchdog_trips: int = 0
+    commands_sent: int = 0
+    commands_refused: int = 0
+    latency_ms: list[float] = field(default_factory=list)
+
+
+class Px4Bridge:
+    """One MAVLink link to one PX4 autopilot (see the module docstring)."""
+
+    def __init__(self, cfg: BridgeConfig, conn=None, log=None, signing_key: bytes | None = None):
+        """`conn`: an open pymavlink connection (default: `mav.connect(cfg.url, ...)`);
+        `log(level, text)` with level 'info' | 'warn' | 'error'; `signing_key`: the key bytes
+        (the node reads `cfg.signing_key_file`)."""
+        self.cfg = cfg
+        self.conn = conn if conn is not None else mav.connect(
+            cfg.url, cfg.source_system, cfg.source_component)
+        self._log = log or (lambda level, text: None)
+        self.signing = signing_key is not None
+        if signing_key is not None:
+            allow = (lambda _mav, _msg_id: True) if cfg.signing_allow_unsigned else None
+            self.conn.setup_signing(signing_key, sign_outgoing=True,
+                                    allow_unsigned_callback=allow)
+        self.thrust_model = ThrustModel(cfg.hover_throttle, cfg.throttle_min, cfg.throttle_max)
+        self.hover_from_autopilot: float | None = None
+        self.stats = BridgeStats()
+        self.vehicle = VehicleState()
+        self.link = 'waiting'              # waiting | up | lost
+        self.engage = 'off' if not (cfg.auto_offboard or cfg.auto_arm) else 'waiting'
+        self.watchdog = 'idle'             # idle (no stream yet) | ok | descend | stopped
+        self.pending: PendingCommand | None = None
+        self._next_heartbeat = -math.inf
+        self._next_param_request = -math.inf
+        self._stream_start: float | None = None
+        self._last_valid: float | None = None
+        self._descend_until = 0.0
+        self._last_stamp_ms = 0
+        self._log('info', f'thrust model: {self.thrust_model.describe()} '
+                          f'(hover throttle from {cfg.hover_throttle_source})')
+
+    # -- setpoints ---------------------------------------------------------------------------
+    def forward(self, now: float, stamp: float, thrust: float, rates_A) -> bool:
+        """Validate, convert and send one setpoint at once; False if it was not sent."""
+        t0 = time.perf_counter()
+        s = self.stats
+        s.setpoints_in += 1
+        rates = np.asarray(rates_A, dtype=float)
+        if not self._valid(stamp, thrust, rates):
+            s.invalid += 1
+            return False
+        if self._stream_start is None or self.watchdog in ('stopped', 'descend'):
+            self._stream_start = now
+            if self.watchdog in ('stopped', 'descend'):
+                self._log('info', 'setpoints back: forwarding again')
+        self._last_valid = now
+        self.watchdog = 'ok'
+        if self.link != 'up':
+            s.not_forwarded += 1
+            return False
+        self._send_rates(stamp, self.throttle(thrust), flu_to_frd(rates))
+        s.forwarded += 1
+        s.latency_ms.append((time.perf_counter() - t0) * 1e3)
+        return True
+
+    def throttle(self, thrust: float) -> float:
+        """Normalized thrust for T [m/s^2] with the active thrust model (clips are counted)."""
+        x = self.thrust_model.throttle(thrust)
+        if x != self.thrust_model.hover_throttle * thrust / GRAVITY:
+            self.stats.throttle_clipped += 1
+        return x
+
+    def _valid(self, stamp: float, thrust: float, rates: np.ndarray) -> bool:
+        c = self.cfg
+        return (math.isfinite(stamp) and math.isfinite(thrust) and rates.shape == (3,)
+                and bool(np.all(np.isfinite(rates))) and 0.0 <= thrust <= c.thrust_limit
+                and float(np.max(np.abs(rates))) <= c.rate_limit)
+
+    def _send_rates(self, stamp: float, throttle: float, rates_FRD) -> None:
+        ms = round(stamp * 1e3) % 2 ** 32 if stamp >= 0.0 else self._last_stamp_ms
+        self._last_stamp_ms = ms
+        self.conn.mav.set_attitude_target_send(
+            ms, self.cfg.target_system, self.cfg.target_component, ATTITUDE_IGNORE,
+            IDENTITY_Q, float(rates_FRD[0]), float(rates_FRD[1]), float(rates_FRD[2]),
+            float(throttle))
+
+    # -- the periodic part -------------------------------------------------------------------
+    def spin_once(self, now: float) -> None:
+        """Read what arrived, send the heartbeat, run link, watchdog and engage logic."""
+        self._read(now)
+        if now >= self._next_heartbeat:
+            self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                         mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         mavlink.MAV_STATE_ACTIVE)
+            self._next_heartbeat = now + self.cfg.heartbeat_period
+        self._check_link(now)
+        self._run_watchdog(now)
+        if self.link == 'up':
+            self._request_hover_param(now)
+            self._run_command(now)
+            self._run_engage(now)
+
+    def _read(self, now: float) -> None:
+        for _ in range(MAX_MESSAGES_PER_SPIN):
+            try:
+                msg = self.conn.recv_msg()
+            except (mavlink.MAVError, ValueError, OSError):
+                self.stats.bad_messages += 1
+                continue
+            if msg is None:
+                return
+            kind = msg.get_type()
+            if kind == 'BAD_DATA':
+                self.stats.bad_messages += 1
+                continue
+            self.stats.messages_in += 1
+            if msg.get_srcSystem() not in self.cfg.allowed_systems:
+                self.stats.foreign += 1
+                continue
+            if msg.get_srcSystem() != self.cfg.target_system:
+                continue
+            handler = self._HANDLERS.get(kind)
+            if handler is not None:
+                handler(self, now, msg)
+
+    def _on_heartbeat(self, now: float, m) -> None:
+        if m.autopilot == mavlink.MAV_AUTOPILOT_INVALID or m.type in (
+                mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
+            return                               # not the autopilot (a GCS, another companion)
+        v = self.vehicle
+        mode, armed = mav.px4_mode_name(m.custom_mode), mav.is_armed(m.base_mode)
+        if self.link != 'up':
+            self._log('info', f'autopilot {m.get_srcSystem()}/{m.get_srcComponent()} '
+                              f'connected: {mode}, {"armed" if armed else "disarmed"}')
+            self.link = 'up'
+        elif mode != v.mode or armed != v.armed:
+            self._log('info', f'autopilot: {v.mode} -> {mode}, '
+                              f'{"armed" if armed else "disarmed"}')
+            if self.engage == 'engaged' and not (armed and mode == 'OFFBOARD'):
+                self.engage = 'released'
+                self._log('warn', f'autopilot left OFFBOARD/armed ({mode}): not re-engaging '
+                                  '(a pilot or failsafe took over)')
+        v.heartbeat_t, v.custom_mode, v.mode, v.armed = now, m.custom_mode, mode, armed
+        v.system_status = m.system_status
+        p = self.pending
+        if p is not None and p.acked_t is not None and p.confirm(v):
+            self._log('info', f'{p.name}: confirmed by the autopilot')
+            self.pending = None
+
+    def _on_attitude(self, now: float, m) -> None:
+        q = np.array([m.q1, m.q2, m.q3, m.q4], dtype=float)
+        rates = np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(rates))) or np.linalg.norm(q) < 0.5:
+            self.stats.bad_messages += 1
+            return
+        v = self.vehicle
+        v.q_NED_FRD, v.rates_FRD, v.attitude_t = q / np.linalg.norm(q), rates, now
+
+    def _on_local_position(self, now: float, m) -> None:
+        p = np.array([m.x, m.y, m.z], dtype=float)
+        vel = np.array([m.vx, m.vy, m.vz], dtype=float)
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel))):
+            self.stats.bad_messages += 1
+            return
+        v = self.vehicle
+        v.p_NED, v.v_NED, v.position_t = p, vel, now
+
+    def _on_ack(self, now: float, m) -> None:
+        p = self.pending
+        if p is None or m.command != p.command or p.acked_t is not None:
+            return                               # late, duplicate or not ours
+        if m.result == mavlink.MAV_RESULT_ACCEPTED:
+            p.acked_t = now
+            self._log('info', f'{p.name}: accepted')
+            if p.confirm(self.vehicle):
+                self.pending = None
+        elif m.result == mavlink.MAV_RESULT_IN_PROGRESS:
+            p.sent_t = now
+        else:
+            self.stats.commands_refused += 1
+            result = mavlink.enums['MAV_RESULT'][m.result].name if m.result in \
+                mavlink.enums['MAV_RESULT'] else str(m.result)
+            self._log('warn', f'{p.name}: refused by the autopilot ({result}), '
+                              f'attempt {p.attempts} of {self.cfg.command_retries + 1}')
+            self._retry_or_fail(now, p)
+
+    def _on_param_value(self, now: float, m) -> None:
+        name = m.param_id.rstrip('\x00') if isinstance(m.param_id, str) else m.param_id
+        if name != HOVER_PARAM or not math.isfinite(m.param_value):
+            return
+        value = float(m.param_value)
+        c = self.cfg
+        if self.hover_from_autopilot is None or value != self.hover_from_autopilot:
+            try:
+                model = ThrustModel(value, c.throttle_min, c.throttle_max)
+            except ValueError as exc:
+                self._log('error', f'{HOVER_PARAM} = {value}: unusable ({exc}); keeping '
+                                   f'{self.thrust_model.hover_throttle}')
+                self.hover_from_autopilot = value
+                return
+            if c.hover_throttle_source == 'autopilot':
+                self.thrust_model = model
+                self._log('info', f'{HOVER_PARAM} = {value:.3f} from the autopilot: '
+                                  f'{model.describe()}')
+            else:
+                self._log('info', f'autopilot {HOVER_PARAM} = {value:.3f}; using the '
+                                  f'parameter hover_throttle = {c.hover_throttle:.3f}')
+        self.hover_from_autopilot = value
+
+    _HANDLERS: ClassVar[dict] = {'HEARTBEAT': _on_heartbeat, 'ATTITUDE_QUATERNION': _on_attitude,
+                                 'LOCAL_POSITION_NED': _on_local_position,
+                                 'COMMAND_ACK': _on_ack, 'PARAM_VALUE': _on_param_value}
+
+    # -- link, watchdog ----------------------------------------------------------------------
+    def _check_link(self, now: float) -> None:
+        v = self.vehicle
+        if self.link == 'up' and now - v.heartbeat_t > self.cfg.link_timeout:
+            self.link = 'lost'
+            self.stats.link_losses += 1
+            self._log('warn', f'link lost: no autopilot HEARTBEAT for '
+                              f'{now - v.heartbeat_t:.1f} s; state reset, waiting for it')
+            self.vehicle = VehicleState()
+            self.pending = None
+            self.hover_from_autopilot = None
+            self._next_param_request = -math.inf
+            if self.engage != 'off':
+                self.engage = 'waiting'
+
+    def _run_watchdog(self, now: float) -> None:
+        c = self.cfg
+        if self.watchdog == 'ok' and now - self._last_valid > c.setpoint_timeout:
+            self.stats.watchdog_trips += 1
+            self._stream_start = None
+            if c.watchdog_action == 'descend':
+                self.watchdog = 'descend'
+                self._descend_until = now + c.descend_duration
+                self._log('warn', f'no valid setpoint for {c.setpoint_timeout:g} s: '
+                                  f'level descend for {c.descend_duration:g} s')
+            else:
+                self.watchdog = 'stopped'
+                self._log('warn', f'no valid setpoint for {c.setpoint_timeout:g} s: stopped '
+                                  'forwarding (PX4 offboard-loss failsafe takes over)')
+        if self.watchdog == 'descend':
+            if now >= self._descend_until:
+                self.watchdog = 'stopped'
+                self._log('warn', 'watchdog descend over: stopped forwarding')
+            elif self.link == 'up':
+                self._send_rates(-1.0, self.thrust_model.hover_throttle
+                                 * c.descend_throttle_factor, self._level_rates_FRD())
+                self.stats.descend_sent += 1
+
+    def _level_rates_FRD(self) -> np.ndarray:
+        """Body rates (FRD) that level the vehicle from its last reported attitude."""
+        q = self.vehicle.q_NED_FRD
+        if q is None:
+            return np.zeros(3)
+        roll, pitch, _ = rot_to_rpy(quat_to_rot(q))
+        k, lim = self.cfg.descend_level_gain, self.cfg.descend_rate_max
+        return np.clip(np.array([-k * roll, -k * pitch, 0.0]), -lim, lim)
+
+    def _request_hover_param(self, now: float) -> None:
+        if self.hover_from_autopilot is not None or now < self._next_param_request:
+            return
+        self.conn.mav.param_request_read_send(self.cfg.target_system,
+                                              self.cfg.target_component,
+                                              HOVER_PARAM.encode(), -1)
+        self._next_param_request = now + 1.0
+
+    # -- commands and automatic engagement -----------------------------------------------------
+    def command(self, now: float, name: str) -> str:
+        """Start a command by name: 'offboard', 'arm', 'disarm', 'land', 'hold'.
+
+        Returns '' when sent, else why not (no link, another command pending).
+        """
+        if self.link != 'up':
+            return 'no autopilot link'
+        if self.pending is not None:
+            return f'{self.pending.name} is still pending'
+        offboard = mav.px4_custom_mode(mav.MAIN_OFFBOARD)
+        loiter = mav.px4_custom_mode(mav.MAIN_AUTO, mav.AUTO_LOITER)
+        flag = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        table = {
+            'offboard': (mavlink.MAV_CMD_DO_SET_MODE, (flag, mav.MAIN_OFFBOARD, 0),
+                         lambda v: v.custom_mode == offboard),
+            'hold': (mavlink.MAV_CMD_DO_SET_MODE, (flag, mav.MAIN_AUTO, mav.AUTO_LOITER),
+                     lambda v: v.custom_mode == loiter),
+            'land': (mavlink.MAV_CMD_NAV_LAND, (), lambda v: v.mode == 'AUTO.LAND'
+                     or not v.armed),
+            'arm': (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), lambda v: v.armed),
+            'disarm': (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,), lambda v: not v.armed),
+        }
+        if name not in table:
+            return f'unknown command {name!r} (one of {", ".join(table)})'
+        cmd, params, confirm = table[name]
+        self.pending = PendingCommand(name, cmd, params, confirm)
+        self._send_command(now, self.pending)
+        return ''
+
+    def _send_command(self, now: float, p: PendingCommand) -> None:
+        p.attempts += 1
+        p.sent_t, p.acked_t, p.retry_t = now, None, None
+        params = (*p.params, *(0.0,) * (7 - len(p.params)))
+        self.conn.mav.command_long_send(self.cfg.target_system, self.cfg.target_component,
+                                        p.command, p.attempts - 1, *params)
+        self.stats.commands_sent += 1
+        self._log('info', f'{p.name}: sent (attempt {p.attempts})')
+
+    def _retry_or_fail(self, now: float, p: PendingCommand) -> None:
+        if p.attempts > self.cfg.command_retries:
+            self.pending = None
+            self._log('error', f'{p.name}: gave up after {p.attempts} attempts')
+            if self.engage not in ('off', 'engaged'):
+                self.engage = 'failed'
+            return
+        p.retry_t = now + self.cfg.command_timeout
+
+    def _run_command(self, now: float) -> None:
+        p = self.pending
+        if p is None:
+            return
+        c = self.cfg
+        if p.retry_t is not None:
+            if now >= p.retry_t:
+                self._send_command(now, p)
+        elif p.acked_t is None and now - p.sent_t > c.command_timeout:
+            self._log('warn', f'{p.name}: no COMMAND_ACK within {c.command_timeout:g} s')
+            self._retry_or_fail(now, p)
+            if self.pending is p and p.retry_t is not None:
+                self._send_command(now, p)
+        elif p.acked_t is not None and now - p.acked_t > c.confirm_timeout:
+            self._log('warn', f'{p.name}: accepted but not shown by the HEARTBEAT within '
+                              f'{c.confirm_timeout:g} s')
+            self._retry_or_fail(now, p)
+
+    def _run_engage(self, now: float) -> None:
+        """auto_offboard / auto_arm: each step only after its precondition holds."""
+        if self.engage not in ('waiting', 'offboard', 'arm') or self.pending is not None:
+            return
+        c, v = self.cfg, self.vehicle
+        if c.hover_throttle_source == 'autopilot' and self.hover_from_autopilot is None:
+            return                               # do not fly on a guessed thrust scale
+        streaming = (self.watchdog == 'ok' and self._stream_start is not None
+                     and now - self._stream_start >= c.offboard_stream_time)
+        if not v.offboard:
+            if self.engage == 'arm':             # left OFFBOARD while we were arming
+                self.engage = 'released'
+                self._log('warn', 'autopilot left OFFBOARD before arming: not re-engaging')
+            elif c.auto_offboard and streaming:
+                self.engage = 'offboard'
+                self.command(now, 'offboard')
+            return
+        if not v.armed:
+            if c.auto_arm and self.watchdog == 'ok':
+                self.engage = 'arm'
+                self.command(now, 'arm')
+            return
+        self.engage = 'engaged'
+        self._log('info', 'engaged: OFFBOARD and armed, flying the controller\'s setpoints')
+
+    # -- reporting -------------------------------------------------------------------------------
+    def take_latencies(self) -> list[float]:
+        """Forwarding latencies [ms] since the last call (setpoint in -> datagram written)."""
+        out, self.stats.latency_ms = self.stats.latency_ms, []
+        return out
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+__all__ = ['BridgeConfig', 'BridgeStats', 'Px4Bridge', 'VehicleState']

@@ -1,0 +1,81 @@
+"""Typed configuration of the MAVLink bridge (config/mavlink_bridge.yaml mirrors the defaults)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from coni_tracker.params import param
+
+WATCHDOG_ACTIONS = ('stop', 'descend')
+HOVER_SOURCES = ('parameter', 'autopilot')
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """The link to PX4, the thrust model, the setpoint watchdog and automatic engagement."""
+    url: str = param('udpin:127.0.0.1:14540',
+                     doc='pymavlink connection string: udpin:HOST:PORT (PX4 SITL offboard '
+                         'link), udpout:, tcp:, or a serial device as DEVICE,BAUD')
+    source_system: int = param(1, 1, 255, doc='our MAVLink system id (the vehicle\'s, as '
+                                              'for an onboard computer)')
+    source_component: int = param(191, 1, 255, doc='our component id (191: '
+                                                   'MAV_COMP_ID_ONBOARD_COMPUTER)')
+    target_system: int = param(1, 1, 255, doc='the autopilot\'s system id (PX4 MAV_SYS_ID)')
+    target_component: int = param(1, 0, 255, doc='the autopilot\'s component id')
+    allowed_systems: tuple[int, ...] = param(
+        (1,), 1, 255, doc='source system ids whose messages are read (must include '
+                          'target_system); messages from any other id are ignored and counted')
+    signing_key_file: str = param('', doc='MAVLink 2 signing key file (32 raw bytes, 64 hex '
+                                          'digits or a passphrase); empty: no signing')
+    signing_allow_unsigned: bool = param(False, doc='with a key: also accept unsigned '
+                                                    'messages (migration only)')
+    heartbeat_period: float = param(1.0, 0.1, 5.0, 's', 'our HEARTBEAT period')
+    link_timeout: float = param(3.0, 0.5, 60.0, 's', 'no autopilot HEARTBEAT for this long: '
+                                                   'link lost, state reset')
+    hover_throttle: float = param(0.5, 0.05, 0.95, '', 'normalized thrust that hovers the '
+                                                      'vehicle (PX4 MPC_THR_HOVER)')
+    hover_throttle_source: str = param('parameter', choices=HOVER_SOURCES,
+                                       doc='parameter: use hover_throttle; autopilot: read '
+                                           'MPC_THR_HOVER (PARAM_REQUEST_READ) and use it')
+    throttle_min: float = param(0.0, 0.0, 1.0, '', 'lowest normalized thrust sent')
+    throttle_max: float = param(1.0, 0.0, 1.0, '', 'highest normalized thrust sent')
+    rate_limit: float = param(10.0, 0.1, 50.0, 'rad/s', 'a setpoint with a body rate beyond '
+                                                       'this is invalid (dropped, counted)')
+    thrust_limit: float = param(60.0, 1.0, 500.0, 'm/s^2', 'a setpoint with thrust outside '
+                                                          '[0, this] is invalid')
+    setpoint_timeout: float = param(0.1, 0.02, 5.0, 's', 'no valid ROS setpoint for this '
+                                                       'long: the watchdog acts')
+    watchdog_action: str = param('stop', choices=WATCHDOG_ACTIONS,
+                                 doc='stop: stop forwarding (PX4\'s offboard-loss failsafe, '
+                                     'COM_OF_LOSS_T / COM_OBL_RC_ACT, takes over); descend: '
+                                     'send a level, slowly descending setpoint for '
+                                     'descend_duration, then stop')
+    descend_duration: float = param(2.0, 0.1, 30.0, 's', 'watchdog descend: how long')
+    descend_throttle_factor: float = param(0.85, 0.3, 1.0, '', 'watchdog descend: thrust as '
+                                                               'a fraction of hover')
+    descend_level_gain: float = param(3.0, 0.0, 20.0, '1/s', 'watchdog descend: roll/pitch '
+                                                            'rate per rad of tilt')
+    descend_rate_max: float = param(1.0, 0.1, 10.0, 'rad/s', 'watchdog descend: rate limit')
+    auto_offboard: bool = param(False, doc='request OFFBOARD once the setpoint stream has run '
+                                           'offboard_stream_time (off for real vehicles)')
+    auto_arm: bool = param(False, doc='arm once the autopilot reports OFFBOARD (off for real '
+                                      'vehicles)')
+    offboard_stream_time: float = param(1.2, 1.0, 10.0, 's', 'setpoint stream before the '
+                                                            'OFFBOARD request (PX4: > 1 s)')
+    command_timeout: float = param(1.0, 0.1, 10.0, 's', 'wait for a COMMAND_ACK')
+    confirm_timeout: float = param(2.5, 0.5, 10.0, 's', 'wait after an ACCEPTED ack for the '
+                                                       'HEARTBEAT that shows the change')
+    command_retries: int = param(3, 0, 20, doc='resends of a command that times out or is '
+                                               'refused')
+
+    def validate(self):
+        if self.throttle_min >= self.throttle_max:
+            raise ValueError('throttle_min must be below throttle_max')
+        if not self.throttle_min < self.hover_throttle < self.throttle_max:
+            raise ValueError('hover_throttle must lie inside (throttle_min, throttle_max)')
+        if self.target_system not in self.allowed_systems:
+            raise ValueError('allowed_systems must include target_system')
+        if self.link_timeout <= self.heartbeat_period:
+            raise ValueError('link_timeout must exceed heartbeat_period')
+
+
+__all__ = ['HOVER_SOURCES', 'WATCHDOG_ACTIONS', 'BridgeConfig']

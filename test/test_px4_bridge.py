@@ -1,0 +1,338 @@
+"""The MAVLink bridge core against a scripted pymavlink autopilot on loopback (random ports)."""
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from coni_tracker.frames import GRAVITY, attitude_flu_enu_to_frd_ned, rot_to_quat, rpy_to_rot
+from coni_tracker.params import ConfigError, load
+from coni_tracker.px4 import mav
+from coni_tracker.px4.bridge import Px4Bridge
+from coni_tracker.px4.config import BridgeConfig
+
+mavlink = mav.mavlink
+KEY = bytes(range(32))
+OFFBOARD = mav.px4_custom_mode(mav.MAIN_OFFBOARD)
+LOITER = mav.px4_custom_mode(mav.MAIN_AUTO, mav.AUTO_LOITER)
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+class Autopilot:
+    """A scripted PX4 stand-in: heartbeats on demand, records what it receives."""
+
+    def __init__(self, port: int, system: int = 1, key: bytes | None = None):
+        self.conn = mav.mavutil.mavlink_connection(f'udpout:127.0.0.1:{port}',
+                                                   source_system=system, source_component=1)
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True)
+        self.custom_mode, self.armed = LOITER, False
+        self.received: list = []
+
+    def heartbeat(self):
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                                     base, self.custom_mode, mavlink.MAV_STATE_STANDBY)
+
+    def ack(self, command: int, result: int):
+        self.conn.mav.command_ack_send(command, result)
+
+    def read(self, kind: str | None = None) -> list:
+        out = []
+        while (m := self.conn.recv_msg()) is not None:
+            if m.get_type() != 'BAD_DATA':
+                self.received.append(m)
+                out.append(m)
+        return [m for m in out if kind is None or m.get_type() == kind]
+
+    def close(self):
+        self.conn.close()
+
+
+class Rig:
+    """Bridge + autopilot on a free port; `now` is a fake clock advanced by `step`."""
+
+    def __init__(self, key_bridge=None, key_ap=None, ap_system=1, **cfg):
+        port = free_port()
+        self.logs: list[tuple[str, str]] = []
+        self.bridge = Px4Bridge(load(BridgeConfig, {'url': f'udpin:127.0.0.1:{port}', **cfg}),
+                                log=lambda lvl, txt: self.logs.append((lvl, txt)),
+                                signing_key=key_bridge)
+        self.ap = Autopilot(port, ap_system, key_ap)
+        self.now = 0.0
+
+    def spin(self, dt: float = 0.01):
+        """Let datagrams cross loopback, then one bridge cycle at now += dt."""
+        time.sleep(0.002)
+        self.now += dt
+        self.bridge.spin_once(self.now)
+
+    def connect(self):
+        self.ap.heartbeat()
+        self.spin()
+        assert self.bridge.link == 'up'
+
+    def stream(self, seconds: float, thrust=GRAVITY, rates=(0.0, 0.0, 0.0), on_tick=None):
+        """Setpoints at 100 Hz for `seconds` (heartbeat at 1 Hz); on_tick(rig) each tick."""
+        for k in range(round(seconds / 0.01)):
+            if k % 100 == 0:
+                self.ap.heartbeat()
+            self.bridge.forward(self.now, self.now, thrust, rates)
+            self.spin()
+            if on_tick is not None:
+                on_tick(self)
+
+    def close(self):
+        self.bridge.close()
+        self.ap.close()
+
+
+@pytest.fixture
+def rig_factory():
+    rigs = []
+
+    def make(**kw):
+        rigs.append(Rig(**kw))
+        return rigs[-1]
+    yield make
+    for r in rigs:
+        r.close()
+
+
+def test_setpoint_contents_frames_and_throttle(rig_factory):
+    rig = rig_factory(hover_throttle=0.4)
+    rig.connect()
+    hb = rig.ap.read('HEARTBEAT')
+    assert hb and hb[0].type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+    assert (hb[0].get_srcSystem(), hb[0].get_srcComponent()) == (1, 191)
+    assert rig.bridge.forward(rig.now, 12.345, 1.5 * GRAVITY, [0.1, 0.2, -0.3])
+    time.sleep(0.005)
+    (m,) = rig.ap.read('SET_ATTITUDE_TARGET')
+    assert m.get_msgbuf()[0] == 0xFD                      # MAVLink 2 framing
+    assert m.type_mask == 128 and list(m.q) == [1.0, 0.0, 0.0, 0.0]
+    assert (m.target_system, m.target_component) == (1, 1)
+    np.testing.assert_allclose([m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate],
+                               [0.1, -0.2, 0.3], atol=1e-6)   # FLU -> FRD
+    assert m.thrust == pytest.approx(0.6, abs=1e-6)           # 0.4 * 1.5
+    assert m.time_boot_ms == 12345
+
+
+def test_invalid_setpoints_are_never_sent_and_throttle_is_clipped(rig_factory):
+    rig = rig_factory(throttle_max=0.8)
+    rig.connect()
+    rig.ap.read()
+    bad = [(float('nan'), [0, 0, 0]), (GRAVITY, [0, float('inf'), 0]), (-1.0, [0, 0, 0]),
+           (GRAVITY, [20.0, 0, 0]), (1e4, [0, 0, 0])]
+    for thrust, rates in bad:
+        assert not rig.bridge.forward(rig.now, 1.0, thrust, rates)
+    assert not rig.bridge.forward(rig.now, float('nan'), GRAVITY, [0, 0, 0])
+    assert rig.bridge.stats.invalid == 6
+    assert rig.bridge.forward(rig.now, 1.0, 40.0, [0, 0, 0])      # 2.04 -> clipped to 0.8
+    time.sleep(0.005)
+    (m,) = rig.ap.read('SET_ATTITUDE_TARGET')
+    assert m.thrust == pytest.approx(0.8)
+    assert rig.bridge.stats.throttle_clipped == 1
+
+
+def test_nothing_is_sent_before_the_autopilot_is_heard(rig_factory):
+    rig = rig_factory()
+    assert not rig.bridge.forward(0.0, 0.0, GRAVITY, [0, 0, 0])
+    assert rig.bridge.stats.not_forwarded == 1 and rig.bridge.link == 'waiting'
+
+
+def _autopilot_script(replies):
+    """on_tick handler answering COMMAND_LONGs with the next reply of `replies[command]`.
+
+    A reply is a MAV_RESULT, or None for silence; ACCEPTED also changes the state that the
+    next heartbeat reports.
+    """
+    def on_tick(rig):
+        for m in rig.ap.read('COMMAND_LONG'):
+            result = replies[m.command].pop(0)
+            if result is None:
+                continue
+            rig.ap.ack(m.command, result)
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                if m.command == mavlink.MAV_CMD_DO_SET_MODE:
+                    rig.ap.custom_mode = mav.px4_custom_mode(int(m.param2), int(m.param3))
+                elif m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                    rig.ap.armed = m.param1 == 1.0
+                rig.ap.heartbeat()
+    return on_tick
+
+
+def test_offboard_then_arm_with_refusal_and_retry(rig_factory):
+    rig = rig_factory(auto_offboard=True, auto_arm=True, command_timeout=0.3)
+    rig.connect()
+    replies = {mavlink.MAV_CMD_DO_SET_MODE: [mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+                                             mavlink.MAV_RESULT_ACCEPTED],
+               mavlink.MAV_CMD_COMPONENT_ARM_DISARM: [None, mavlink.MAV_RESULT_ACCEPTED]}
+    first_request = []
+
+    def on_tick(r):
+        if not first_request and any(m.get_type() == 'COMMAND_LONG' for m in r.ap.received):
+            first_request.append(r.now)
+        _autopilot_script(replies)(r)
+    rig.stream(1.0, on_tick=on_tick)
+    assert not first_request                       # precondition: > offboard_stream_time
+    rig.stream(3.0, on_tick=on_tick)
+    assert first_request[0] >= 1.2
+    assert rig.bridge.engage == 'engaged'
+    assert rig.bridge.vehicle.offboard and rig.bridge.vehicle.armed
+    cmds = [m for m in rig.ap.received if m.get_type() == 'COMMAND_LONG']
+    assert [m.command for m in cmds] == [mavlink.MAV_CMD_DO_SET_MODE] * 2 + \
+        [mavlink.MAV_CMD_COMPONENT_ARM_DISARM] * 2
+    assert cmds[1].param1 == mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and cmds[1].param2 == 6
+    assert cmds[3].param1 == 1.0 and cmds[3].confirmation == 1     # a resend counts up
+    assert rig.bridge.stats.commands_refused == 1
+    # a pilot switches to position mode: the bridge lets go and does not fight it
+    rig.ap.custom_mode = mav.px4_custom_mode(mav.MAIN_POSCTL)
+    rig.ap.heartbeat()
+    rig.spin()
+    assert rig.bridge.engage == 'released'
+    rig.stream(2.0, on_tick=_autopilot_script(replies))
+    assert not rig.ap.read('COMMAND_LONG')
+
+
+def test_engagement_gives_up_after_bounded_retries(rig_factory):
+    rig = rig_factory(auto_offboard=True, command_timeout=0.2, command_retries=2)
+    rig.connect()
+    replies = {mavlink.MAV_CMD_DO_SET_MODE: [mavlink.MAV_RESULT_DENIED] * 10}
+    rig.stream(3.0, on_tick=_autopilot_script(replies))
+    sent = [m for m in rig.ap.received if m.get_type() == 'COMMAND_LONG']
+    assert len(sent) == 3 and rig.bridge.engage == 'failed'
+    assert any(lvl == 'error' and 'gave up' in txt for lvl, txt in rig.logs)
+
+
+def test_accepted_but_never_shown_is_retried(rig_factory):
+    rig = rig_factory(auto_offboard=True, command_timeout=0.2, confirm_timeout=0.5,
+                      command_retries=1)
+
+    def lying(r):                                  # ACK ACCEPTED, heartbeat says otherwise
+        for m in r.ap.read('COMMAND_LONG'):
+            r.ap.ack(m.command, mavlink.MAV_RESULT_ACCEPTED)
+    rig.connect()
+    rig.stream(4.0, on_tick=lying)
+    assert len([m for m in rig.ap.received if m.get_type() == 'COMMAND_LONG']) == 2
+    assert rig.bridge.engage == 'failed'
+
+
+def test_watchdog_stop(rig_factory):
+    rig = rig_factory(setpoint_timeout=0.1)
+    rig.connect()
+    rig.stream(0.5)
+    rig.ap.read()
+    for _ in range(30):
+        rig.spin()
+    assert rig.bridge.watchdog == 'stopped' and rig.bridge.stats.watchdog_trips == 1
+    assert not rig.ap.read('SET_ATTITUDE_TARGET')
+    rig.stream(0.1)                                # setpoints back: forwarding resumes
+    assert rig.bridge.watchdog == 'ok' and len(rig.ap.read('SET_ATTITUDE_TARGET')) == 10
+
+
+def test_watchdog_descend_levels_and_is_bounded(rig_factory):
+    rig = rig_factory(setpoint_timeout=0.1, watchdog_action='descend', descend_duration=0.5,
+                      hover_throttle=0.5, descend_throttle_factor=0.8)
+    rig.connect()
+    # rolled right by 0.2 rad: +0.2 about x in FLU/ENU and also in FRD/NED
+    q = attitude_flu_enu_to_frd_ned(rot_to_quat(rpy_to_rot(0.2, 0.0, 0.0)))
+    rig.ap.conn.mav.attitude_quaternion_send(0, *q, 0.0, 0.0, 0.0)
+    rig.stream(0.3)
+    rig.ap.read()
+    for _ in range(100):
+        rig.spin()
+    sent = rig.ap.read('SET_ATTITUDE_TARGET')
+    assert 40 <= len(sent) <= 52                   # ~0.5 s at the 100 Hz spin, then silence
+    assert all(m.thrust == pytest.approx(0.4) for m in sent)
+    # levelling: -k * roll = -0.6 rad/s about FRD x
+    assert all(m.body_roll_rate == pytest.approx(-0.6, abs=1e-5)
+               and abs(m.body_pitch_rate) < 1e-6 for m in sent)
+    assert rig.bridge.watchdog == 'stopped'
+
+
+def test_link_loss_reset_and_reconnection(rig_factory):
+    rig = rig_factory(link_timeout=1.0, heartbeat_period=0.2, auto_offboard=True)
+    rig.ap.custom_mode, rig.ap.armed = OFFBOARD, True
+    rig.connect()
+    assert rig.bridge.vehicle.armed
+    for _ in range(120):
+        rig.spin()
+    assert rig.bridge.link == 'lost' and rig.bridge.stats.link_losses == 1
+    assert not rig.bridge.vehicle.armed and rig.bridge.vehicle.mode == 'UNKNOWN'
+    assert any(lvl == 'warn' and 'link lost' in txt for lvl, txt in rig.logs)
+    rig.connect()
+    assert rig.bridge.vehicle.armed
+
+
+def test_foreign_system_ids_are_ignored_and_counted(rig_factory):
+    rig = rig_factory(ap_system=42)
+    for _ in range(3):
+        rig.ap.heartbeat()
+        rig.spin()
+    assert rig.bridge.link == 'waiting' and rig.bridge.stats.foreign == 3
+    rig2 = rig_factory(ap_system=42, target_system=42, allowed_systems=[42])
+    rig2.connect()
+
+
+def test_allowed_systems_must_include_the_target():
+    with pytest.raises(ConfigError, match='allowed_systems'):
+        load(BridgeConfig, {'target_system': 3, 'allowed_systems': [1]})
+
+
+@pytest.mark.parametrize('bridge_key, ap_key, connects', [
+    (KEY, KEY, True), (KEY, None, False), (KEY, bytes(32), False), (None, None, True)])
+def test_signing(rig_factory, bridge_key, ap_key, connects):
+    rig = rig_factory(key_bridge=bridge_key, key_ap=ap_key)
+    for _ in range(3):
+        rig.ap.heartbeat()
+        rig.spin()
+    assert (rig.bridge.link == 'up') == connects
+    if not connects:
+        assert rig.bridge.stats.bad_messages == 3
+    if bridge_key is not None and ap_key == bridge_key:
+        rig.bridge.forward(rig.now, 0.0, GRAVITY, [0, 0, 0])
+        time.sleep(0.005)
+        (m,) = rig.ap.read('SET_ATTITUDE_TARGET')
+        assert m.get_signed()                       # our outgoing messages are signed
+
+
+def test_hover_throttle_from_the_autopilot(rig_factory):
+    rig = rig_factory(hover_throttle_source='autopilot', auto_offboard=True)
+    rig.connect()
+    rig.spin()
+    (req,) = rig.ap.read('PARAM_REQUEST_READ')
+    assert req.param_id == 'MPC_THR_HOVER'
+    rig.stream(2.0)                                # no value yet: no OFFBOARD request
+    assert not rig.ap.read('COMMAND_LONG')
+    rig.ap.conn.mav.param_value_send(b'MPC_THR_HOVER', 0.42,
+                                     mavlink.MAV_PARAM_TYPE_REAL32, 1, 0)
+    rig.spin()
+    assert rig.bridge.thrust_model.hover_throttle == pytest.approx(0.42)
+    assert rig.bridge.throttle(GRAVITY) == pytest.approx(0.42)
+    rig.stream(0.1)
+    assert rig.ap.read('COMMAND_LONG')
+
+
+def test_signing_key_file_formats(tmp_path):
+    raw = tmp_path / 'raw.key'
+    raw.write_bytes(KEY)
+    hexf = tmp_path / 'hex.key'
+    hexf.write_text(KEY.hex() + '\n')
+    phrase = tmp_path / 'phrase.key'
+    phrase.write_text('correct horse\n')
+    assert mav.load_signing_key(raw) == KEY == mav.load_signing_key(hexf)
+    assert len(mav.load_signing_key(phrase)) == 32
+    (tmp_path / 'empty').write_text('')
+    with pytest.raises(ValueError, match='empty'):
+        mav.load_signing_key(tmp_path / 'empty')
+    with pytest.raises(ValueError, match='missing'):
+        mav.load_signing_key(tmp_path / 'missing')
