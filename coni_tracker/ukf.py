@@ -2,6 +2,9 @@
 
 Built on filterpy's `UnscentedKalmanFilter` with `MerweScaledSigmaPoints` (eqs. 2.6-2.9); the
 square root handed to the sigma points repairs a covariance that is not positive definite.
+`_BatchedUkf` runs filterpy's equations with the models applied to all sigma points at once and
+takes the sigma points from the Cholesky factor of the symmetrised P (one numpy Cholesky per
+predict and per update, instead of five scipy calls per measurement).
 """
 from __future__ import annotations
 
@@ -10,6 +13,7 @@ import math
 import numpy as np
 import scipy.linalg
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from filterpy.kalman.unscented_transform import unscented_transform
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.frames import skew
@@ -22,10 +26,12 @@ I3 = np.eye(3)
 
 
 def process_model(x, dt: float) -> np.ndarray:
-    """Eq. (2.4): omega += alpha dt; alpha and a_app are random walks (their mean is held)."""
+    """Eq. (2.4): omega += alpha dt; alpha and a_app are random walks (their mean is held).
+
+    x: (9,) state or (k, 9) batch of states (the sigma points)."""
     x = np.asarray(x, dtype=float)
     out = x.copy()
-    out[0:3] += x[3:6] * dt
+    out[..., 0:3] += x[..., 3:6] * dt
     return out
 
 
@@ -99,9 +105,61 @@ def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
     return 0.5 * (out + out.T)
 
 
+def _upper_cholesky(M) -> np.ndarray:
+    """Upper S with S' S = M (numpy's Cholesky: a third of scipy's call overhead on 9x9).
+    Raises LinAlgError if M is not positive definite or not finite."""
+    S = np.linalg.cholesky(M).T
+    if not np.isfinite(S).all():          # numpy, unlike scipy, passes NaN through
+        raise np.linalg.LinAlgError('matrix is not finite')
+    return S
+
+
 def confidence(P, gamma_p: float) -> float:
     """Eq. (2.11): c_ukf = 1 / (1 + tr(P) / gamma_p), in (0, 1]."""
     return 1.0 / (1.0 + float(np.trace(P)) / gamma_p)
+
+
+class _SigmaPoints(MerweScaledSigmaPoints):
+    """Merwe's scaled sigma points (eq. 2.6) from a factor of P: x, x + U_k, x - U_k with
+    U = sqrt(n + lambda) S, S' S = P (rows U_k); `sqrt` (`PlatformUkf._sqrt`) returns S."""
+
+    def sigma_points(self, x, P) -> np.ndarray:
+        n = self.n
+        U = math.sqrt(self.alpha ** 2 * (n + self.kappa)) * self.sqrt(P)
+        return np.concatenate([x[None, :], x + U, x - U])
+
+
+class _BatchedUkf(UnscentedKalmanFilter):
+    """filterpy's `UnscentedKalmanFilter.predict` / `update` with fx (sigmas (2n+1, n), dt) and
+    hx (sigmas) applied to all sigma points in one call, the cross covariance Pxz as one
+    matrix product, and `condition(P)` (symmetric, SPD) applied to the predicted P before
+    its sigma points are drawn. Same equations (eqs. 2.7-2.9); states add and subtract."""
+
+    @staticmethod
+    def condition(P):
+        """Hook on the predicted P (identity here; `PlatformUkf` sets its SPD repair)."""
+        return P
+
+    def predict(self, dt=None) -> None:
+        self.sigmas_f = self.fx(self.points_fn.sigma_points(self.x, self.P),
+                                self._dt if dt is None else dt)
+        self.x, self.P = unscented_transform(self.sigmas_f, self.Wm, self.Wc, self.Q)
+        self.P = self.condition(self.P)
+        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
+        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
+
+    def update(self, z) -> None:
+        self.sigmas_h = self.hx(self.sigmas_f)
+        zp, self.S = unscented_transform(self.sigmas_h, self.Wm, self.Wc, self.R)
+        self.SI = self.inv(self.S)
+        Pxz = ((self.sigmas_f - self.x) * self.Wc[:, None]).T @ (self.sigmas_h - zp)
+        self.K = Pxz @ self.SI
+        self.y = z - zp
+        self.x = self.x + self.K @ self.y
+        self.P = self.P - self.K @ (self.S @ self.K.T)
+        self.z = np.array(z, dtype=float)
+        self.x_post, self.P_post = self.x.copy(), self.P.copy()
+        self._log_likelihood = self._likelihood = self._mahalanobis = None
 
 
 class PlatformUkf:
@@ -159,10 +217,12 @@ class PlatformUkf:
         R = self._measurement_noise(cfg.sigma_omega, cfg.sigma_a)
         self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
         self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
-        self.points = MerweScaledSigmaPoints(DIM_X, alpha=cfg.sp_alpha, beta=cfg.sp_beta,
-                                             kappa=cfg.sp_kappa, sqrt_method=self._sqrt)
-        self.kf = UnscentedKalmanFilter(dim_x=DIM_X, dim_z=R.shape[0], dt=self.dt_nominal,
-                                        hx=self._hx, fx=process_model, points=self.points)
+        self._factor: tuple | None = None    # (P, S): P symmetric SPD, S' S = P (upper S)
+        self.points = _SigmaPoints(DIM_X, alpha=cfg.sp_alpha, beta=cfg.sp_beta,
+                                   kappa=cfg.sp_kappa, sqrt_method=self._sqrt)
+        self.kf = _BatchedUkf(dim_x=DIM_X, dim_z=R.shape[0], dt=self.dt_nominal,
+                              hx=self._hx, fx=process_model, points=self.points)
+        self.kf.condition = self._conditioned
         self.kf.R = R
         self.kf.Q = process_noise(self.dt_nominal, cfg.q_omega, cfg.q_alpha, cfg.q_a,
                                   self.dt_nominal)
@@ -205,11 +265,13 @@ class PlatformUkf:
         innovation is implausible for the model (Mahalanobis distance^2 above cfg.step_gate,
         chi^2 with 3 dof: 16.3 is p = 0.001), P_aa is widened along the innovation by its
         outer product, so the update takes most of the step in one sample."""
-        nu = z[-3:] - self._hx(self.kf.x)[-3:]
+        nu = z[-3:] - self._hx(self.kf.x[None, :])[0, -3:]
         S = self.kf.P[6:9, 6:9] + self.kf.R[-3:, -3:]
         if nu @ np.linalg.solve(S, nu) > self.cfg.step_gate:
-            self.kf.P[6:9, 6:9] += np.outer(nu, nu)
-            self.kf.sigmas_f = self.points.sigma_points(self.kf.x, self.kf.P)
+            P = self.kf.P.copy()                 # a new P: the cached factor is not its own
+            P[6:9, 6:9] += np.outer(nu, nu)
+            self.kf.P = P
+            self.kf.sigmas_f = self.points.sigma_points(self.kf.x, P)
             self.steps_detected += 1
 
     @classmethod
@@ -241,20 +303,21 @@ class PlatformUkf:
         return self.t is not None
 
     # -- model ---------------------------------------------------------------------------
-    def _hx(self, x) -> np.ndarray:
-        """h(x): eq. (2.3) (H = I), or the lever-arm model at the IMU (Fig. 2):
-        f_imu_G = a_app + alpha x r_G + omega x (omega x r_G) (scalar code: it runs for every
-        sigma point)."""
-        w0, w1, w2, e0, e1, e2, a0, a1, a2 = x.tolist()
-        if self.lever_arm_in_ukf:
-            r0, r1, r2 = self._r
-            t0, t1, t2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
-            a0 += e1 * r2 - e2 * r1 + w1 * t2 - w2 * t1
-            a1 += e2 * r0 - e0 * r2 + w2 * t0 - w0 * t2
-            a2 += e0 * r1 - e1 * r0 + w0 * t1 - w1 * t0
+    def _hx(self, X) -> np.ndarray:
+        """h(x) for a (k, 9) batch of states (the sigma points) -> (k, m): eq. (2.3) (H = I),
+        or the lever-arm model at the IMU (Fig. 2): f_imu_G = a_app + alpha x r_G +
+        omega x (omega x r_G) (written out per component: np.cross is slow on short rows)."""
+        if not self.lever_arm_in_ukf:
+            return X if self._alpha_row else X[:, [0, 1, 2, 6, 7, 8]]
+        w0, w1, w2, e0, e1, e2, a0, a1, a2 = X.T        # views: no in-place operations below
+        r0, r1, r2 = self._r
+        t0, t1, t2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
+        a0 = a0 + (e1 * r2 - e2 * r1 + w1 * t2 - w2 * t1)
+        a1 = a1 + (e2 * r0 - e0 * r2 + w2 * t0 - w0 * t2)
+        a2 = a2 + (e0 * r1 - e1 * r0 + w0 * t1 - w1 * t0)
         if self._alpha_row:
-            return np.array([w0, w1, w2, e0, e1, e2, a0, a1, a2])
-        return np.array([w0, w1, w2, a0, a1, a2])
+            return np.column_stack([w0, w1, w2, e0, e1, e2, a0, a1, a2])
+        return np.column_stack([w0, w1, w2, a0, a1, a2])
 
     def _z(self, meas: PlatformMeasurement) -> np.ndarray:
         acc = meas.f_imu_G if self.lever_arm_in_ukf else meas.a_app_G
@@ -263,24 +326,38 @@ class PlatformUkf:
 
     # -- numerics ------------------------------------------------------------------------
     def _sqrt(self, M) -> np.ndarray:
-        """Upper Cholesky factor for the sigma points (eq. 2.6); repairs M if it is not SPD."""
+        """Upper Cholesky factor S (S' S = M) for the sigma points (eq. 2.6): the one
+        `_ensure_spd` computed when M is the P it checked, else computed; repairs M if it is
+        not SPD."""
+        if self._factor is not None and M is self._factor[0]:
+            return self._factor[1]
         try:
-            return scipy.linalg.cholesky(M, lower=False)
-        except (np.linalg.LinAlgError, ValueError):
+            return _upper_cholesky(M)
+        except np.linalg.LinAlgError:
             self.repairs += 1
-            return scipy.linalg.cholesky(nearest_spd(M), lower=False)
+            return _upper_cholesky(nearest_spd(M))
+
+    def _conditioned(self, P) -> np.ndarray:
+        """P symmetrised, or `nearest_spd` of it if Cholesky fails; its factor is kept for
+        `_sqrt` (P is replaced, never modified in place, so identity marks it checked)."""
+        P = 0.5 * (P + P.T)
+        try:
+            S = _upper_cholesky(P)
+        except np.linalg.LinAlgError:
+            self.repairs += 1
+            P = nearest_spd(P)
+            S = _upper_cholesky(P)
+        self._factor = (P, S)
+        return P
 
     def _ensure_spd(self) -> bool:
-        """Symmetrise P; replace it by `nearest_spd` if Cholesky fails. True if repaired."""
-        P = 0.5 * (self.kf.P + self.kf.P.T)
-        try:
-            scipy.linalg.cholesky(P, lower=False)
-            self.kf.P = P
+        """Symmetrise P; replace it by `nearest_spd` if Cholesky fails. True if repaired.
+        A P this method (or the prediction) already checked is left as it is."""
+        if self._factor is not None and self.kf.P is self._factor[0]:
             return False
-        except (np.linalg.LinAlgError, ValueError):
-            self.repairs += 1
-            self.kf.P = nearest_spd(P)
-            return True
+        repairs = self.repairs
+        self.kf.P = self._conditioned(self.kf.P)
+        return self.repairs > repairs
 
     # -- filter --------------------------------------------------------------------------
     def initialise(self, meas: PlatformMeasurement) -> None:
@@ -309,9 +386,7 @@ class PlatformUkf:
         self._ensure_spd()
         self.kf.Q = process_noise(dt, self.cfg.q_omega, self.cfg.q_alpha, self.cfg.q_a,
                                   self.dt_nominal)
-        self.kf.predict(dt=dt)
-        if self._ensure_spd():
-            self.kf.sigmas_f = self.points.sigma_points(self.kf.x, self.kf.P)
+        self.kf.predict(dt=dt)              # conditions the predicted P (`_conditioned`)
         self.t = float(t)
 
     def update(self, meas: PlatformMeasurement) -> bool:
