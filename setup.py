@@ -38,6 +38,7 @@ setup(
             'ros-jazzy-std-msgs',
             'ros-jazzy-diagnostic-msgs',
             'ros-jazzy-rosgraph-msgs',
+            'ros-jazzy-std-srvs',
         ],
         # mcap readers: an independent check of the recorded bags; colcon: the build test
         'test': ['pytest>=7', 'ruff>=0.4', 'mcap>=1.1', 'mcap-ros2-support>=0.5',
@@ -62,6 +63,7 @@ setup(
             'ukf_node = coni_tracker.nodes.ukf_node:main',
             'mpc_node = coni_tracker.nodes.mpc_node:main',
             'sim_node = sim_bridge.sim_node:main',
+            'mavlink_bridge_node = coni_tracker.nodes.mavlink_bridge_node:main',
             'composed_node = coni_tracker.nodes.composed:main',
         ],
     },

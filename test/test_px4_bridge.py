@@ -1,11 +1,11 @@
 """The MAVLink bridge core against a scripted pymavlink autopilot on loopback (random ports)."""
 from __future__ import annotations
 
-import socket
 import time
 
 import numpy as np
 import pytest
+from mavlink_support import OFFBOARD, Autopilot, free_port
 
 from coni_tracker.frames import GRAVITY, attitude_flu_enu_to_frd_ned, rot_to_quat, rpy_to_rot
 from coni_tracker.params import ConfigError, load
@@ -15,47 +15,6 @@ from coni_tracker.px4.config import BridgeConfig
 
 mavlink = mav.mavlink
 KEY = bytes(range(32))
-OFFBOARD = mav.px4_custom_mode(mav.MAIN_OFFBOARD)
-LOITER = mav.px4_custom_mode(mav.MAIN_AUTO, mav.AUTO_LOITER)
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
-class Autopilot:
-    """A scripted PX4 stand-in: heartbeats on demand, records what it receives."""
-
-    def __init__(self, port: int, system: int = 1, key: bytes | None = None):
-        self.conn = mav.mavutil.mavlink_connection(f'udpout:127.0.0.1:{port}',
-                                                   source_system=system, source_component=1)
-        if key is not None:
-            self.conn.setup_signing(key, sign_outgoing=True)
-        self.custom_mode, self.armed = LOITER, False
-        self.received: list = []
-
-    def heartbeat(self):
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self.armed:
-            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
-                                     base, self.custom_mode, mavlink.MAV_STATE_STANDBY)
-
-    def ack(self, command: int, result: int):
-        self.conn.mav.command_ack_send(command, result)
-
-    def read(self, kind: str | None = None) -> list:
-        out = []
-        while (m := self.conn.recv_msg()) is not None:
-            if m.get_type() != 'BAD_DATA':
-                self.received.append(m)
-                out.append(m)
-        return [m for m in out if kind is None or m.get_type() == kind]
-
-    def close(self):
-        self.conn.close()
 
 
 class Rig:

@@ -32,6 +32,10 @@ SIM_UGV_ODOM = '/sim/ugv/odom'                         # nav_msgs/Odometry truth
 SIM_UAV_ODOM = '/sim/uav/odom'                         # nav_msgs/Odometry truth in world
 SIM_UGV_ACCEL = '/sim/ugv/accel'                       # AccelStamped truth: a_app_G, alpha_G
 SIM_SCENARIO = '/sim/scenario'                         # std_msgs/String (YAML), latched
+MAVLINK_NS = '/uav/mavlink'                            # the MAVLink bridge's topics, services
+MAVLINK_ODOM = '/uav/mavlink/odom'                     # nav_msgs/Odometry, autopilot state ENU
+MAVLINK_MODE = '/uav/mavlink/mode'                     # std_msgs/String, latched PX4 mode
+MAVLINK_ARMED = '/uav/mavlink/armed'                   # std_msgs/Bool, latched
 CLOCK = '/clock'                                       # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'                           # diagnostic_msgs/DiagnosticArray ~1 Hz
 

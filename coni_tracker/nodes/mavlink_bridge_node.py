@@ -1,0 +1,201 @@
+"""mavlink_bridge_node: the controller's setpoints to PX4 over MAVLink 2, its state back to ROS.
+
+Subscribes /uav/cmd/rate_thrust (geometry_msgs/TwistStamped: FLU body rates, mass-normalized
+collective thrust [m/s^2] in twist.linear.z) and forwards each valid setpoint at once as a
+SET_ATTITUDE_TARGET (`coni_tracker.px4.bridge`). Publishes:
+  /uav/mavlink/odom    nav_msgs/Odometry: pose in the autopilot's local frame as ENU
+                       (`world_frame`), twist in the body frame FLU (`body_frame`), one per
+                       LOCAL_POSITION_NED with the latest ATTITUDE_QUATERNION; stamped on
+                       arrival (node clock: the autopilot's clock is not synchronised)
+  /uav/mavlink/mode    std_msgs/String, latched: PX4 mode ('OFFBOARD', 'AUTO.LOITER', ...)
+  /uav/mavlink/armed   std_msgs/Bool, latched
+  /diagnostics         link state, message counts, forwarded / invalid setpoints, latency
+Services (std_srvs/Trigger; success = the command was sent, the log shows its ACK):
+  /uav/mavlink/{offboard,arm,disarm,land,hold}
+Parameters: one per field of `coni_tracker.px4.config.BridgeConfig` (config/mavlink_bridge.yaml
+restates the defaults), read at start-up; `hover_throttle` can also be set at run time.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
+
+from coni_tracker.frames import attitude_frd_ned_to_flu_enu, frd_to_flu, ned_to_enu
+from coni_tracker.nodes import interface
+from coni_tracker.nodes.base import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosedNode,
+    StartupError,
+    config_fields,
+    declare,
+    descriptor,
+    run,
+)
+from coni_tracker.nodes.conversions import stamp_to_sec, vec, world_odom
+from coni_tracker.params import ConfigError, load, replace, to_dict
+from coni_tracker.px4.bridge import Px4Bridge
+from coni_tracker.px4.config import BridgeConfig
+from coni_tracker.px4.mav import load_signing_key
+from coni_tracker.px4.thrust import ThrustModel
+
+POLL_PERIOD = 0.005
+"""Wall-clock period of reading the link and running the bridge's periodic logic [s]."""
+RUNTIME_SETTABLE = ('hover_throttle',)
+COMMANDS = ('offboard', 'arm', 'disarm', 'land', 'hold')
+
+
+class MavlinkBridgeNode(DiagnosedNode):
+    NODE_NAME = 'mavlink_bridge'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        values = {}
+        defaults = to_dict(BridgeConfig())
+        for name, meta, hint in config_fields(BridgeConfig):
+            kind = 'array' if isinstance(defaults[name], list) else hint
+            d = descriptor(meta.get('doc', ''), lo=meta.get('lo'), hi=meta.get('hi'),
+                           kind=kind, choices=meta.get('choices'), unit=meta.get('unit', ''),
+                           read_only=name not in RUNTIME_SETTABLE)
+            value = self.declare_parameter(name, defaults[name], d).value
+            values[name] = list(value) if kind == 'array' else value
+        try:
+            self.cfg = load(BridgeConfig, values)
+        except ConfigError as exc:
+            raise StartupError(f'parameter {exc}') from None
+        self.world_frame = declare(self, 'world_frame', interface.WORLD_FRAME,
+                                   'frame id of the autopilot\'s local frame (as ENU)',
+                                   read_only=True)
+        self.body_frame = declare(self, 'body_frame', interface.UAV_FRAME,
+                                  'frame id of the UAV body (FLU)', read_only=True)
+        key = None
+        if self.cfg.signing_key_file:
+            try:
+                key = load_signing_key(self.cfg.signing_key_file)
+            except ValueError as exc:
+                raise StartupError(f'parameter signing_key_file: {exc}') from None
+        try:
+            self.bridge = Px4Bridge(self.cfg, log=self._log, signing_key=key)
+        except ValueError as exc:
+            raise StartupError(f'parameter url: {exc}') from None
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+
+        self.pub_odom = self.create_publisher(Odometry, interface.MAVLINK_ODOM,
+                                              interface.SENSOR_QOS)
+        self.pub_mode = self.create_publisher(String, interface.MAVLINK_MODE,
+                                              interface.LATCHED_QOS)
+        self.pub_armed = self.create_publisher(Bool, interface.MAVLINK_ARMED,
+                                               interface.LATCHED_QOS)
+        self.sub = self.create_subscription(TwistStamped, interface.SETPOINT, self._on_setpoint,
+                                            interface.COMMAND_QOS)
+        self.command_services = [self.create_service(Trigger, f'{interface.MAVLINK_NS}/{name}',
+                                             self._service(name)) for name in COMMANDS]
+        self._published_state = None
+        self._odom_t = None
+        self._latency: list[float] = []
+        self.timer = self.create_timer(POLL_PERIOD, self._on_poll, clock=self._steady)
+        self.get_logger().info(f'MAVLink bridge on {self.cfg.url} -> system '
+                               f'{self.cfg.target_system}, signing '
+                               f'{"on" if key else "off"}, auto_offboard '
+                               f'{self.cfg.auto_offboard}, auto_arm {self.cfg.auto_arm}')
+
+    def _log(self, level: str, text: str) -> None:
+        log = self.get_logger()
+        {'info': log.info, 'warn': log.warning, 'error': log.error}[level](text)
+
+    # -- parameters --------------------------------------------------------------------------
+    def _validate(self, params) -> SetParametersResult:
+        changes = {p.name: p.value for p in params if p.name in RUNTIME_SETTABLE}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            replace(self.cfg, **changes)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params) -> None:
+        changes = {p.name: p.value for p in params if p.name in RUNTIME_SETTABLE}
+        if changes:
+            self.cfg = replace(self.cfg, **changes)
+            c = self.cfg
+            self.bridge.thrust_model = ThrustModel(c.hover_throttle, c.throttle_min,
+                                                   c.throttle_max)
+            self._log('info', f'thrust model: {self.bridge.thrust_model.describe()}')
+
+    def _service(self, name: str):
+        def handle(_request, response):
+            why = self.bridge.command(self.now(), name)
+            response.success = not why
+            response.message = why or f'{name} sent'
+            return response
+        return handle
+
+    # -- data flow ---------------------------------------------------------------------------
+    def _on_setpoint(self, msg: TwistStamped) -> None:
+        self.bridge.forward(self.now(), stamp_to_sec(msg.header.stamp), msg.twist.linear.z,
+                            vec(msg.twist.angular))
+
+    def _on_poll(self) -> None:
+        b = self.bridge
+        b.spin_once(self.now())
+        v = b.vehicle
+        state = (v.mode, v.armed, b.link)
+        if state != self._published_state:
+            self._published_state = state
+            self.pub_mode.publish(String(data=v.mode))
+            self.pub_armed.publish(Bool(data=v.armed))
+        if v.position_t is not None and v.position_t != self._odom_t and \
+                v.q_NED_FRD is not None:
+            self._odom_t = v.position_t
+            self.pub_odom.publish(world_odom(
+                v.position_t, ned_to_enu(v.p_NED), ned_to_enu(v.v_NED),
+                attitude_frd_ned_to_flu_enu(v.q_NED_FRD), frd_to_flu(v.rates_FRD),
+                self.world_frame, self.body_frame))
+
+    # -- diagnostics -------------------------------------------------------------------------
+    def diagnostics(self):
+        b, s, v = self.bridge, self.bridge.stats, self.bridge.vehicle
+        lat = np.asarray(b.take_latencies() or [0.0])
+        values = {
+            'url': self.cfg.url, 'link': b.link, 'autopilot mode': v.mode, 'armed': v.armed,
+            'engage': b.engage, 'watchdog': b.watchdog, 'signing': b.signing,
+            'hover throttle': b.thrust_model.hover_throttle,
+            'autopilot MPC_THR_HOVER': b.hover_from_autopilot if b.hover_from_autopilot
+            is not None else 'unknown',
+            'setpoints in': s.setpoints_in, 'forwarded': s.forwarded, 'invalid': s.invalid,
+            'not forwarded (no link)': s.not_forwarded, 'throttle clipped': s.throttle_clipped,
+            'descend setpoints': s.descend_sent, 'watchdog trips': s.watchdog_trips,
+            'messages in': s.messages_in, 'foreign system messages': s.foreign,
+            'bad messages': s.bad_messages, 'link losses': s.link_losses,
+            'commands sent': s.commands_sent, 'commands refused': s.commands_refused,
+            'forward latency ms median': float(np.median(lat)),
+            'forward latency ms max': float(np.max(lat)),
+        }
+        if b.link != 'up':
+            return WARN, f'autopilot link {b.link}', values
+        if b.engage == 'failed':
+            return ERROR, 'automatic engagement failed', values
+        if b.watchdog in ('stopped', 'descend'):
+            return WARN, f'setpoint watchdog: {b.watchdog}', values
+        return OK, f'{v.mode}, {"armed" if v.armed else "disarmed"}', values
+
+    def destroy_node(self):
+        self.bridge.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run(MavlinkBridgeNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
