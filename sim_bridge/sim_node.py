@@ -17,6 +17,19 @@ Modes:
 Both start once `wait_for_subscribers` subscribers are matched on the IMU and relative-state
 topics and a setpoint publisher exists, plus `start_delay` for the rest of the graph, and
 finish at the scenario's end (`exit_at_end`: the process then exits after `linger`).
+
+UAV link (`uav_link`):
+  ros      setpoints from /uav/cmd/rate_thrust (above).
+  mavlink  the simulated UAV sits behind a PX4-like MAVLink endpoint
+           (`sim_bridge.px4_endpoint.Px4Endpoint`, docs/px4_endpoint.md) at `mavlink_url`: it
+           starts armed in AUTO.LOITER (holding its initial position), takes SET_ATTITUDE_TARGET
+           body rates + normalized thrust, switches to OFFBOARD when asked and sends HEARTBEAT,
+           ATTITUDE_QUATERNION and LOCAL_POSITION_NED (at `mavlink_telemetry_rate` of simulated
+           time, time_boot_ms = simulated time). It is polled every 2 ms of wall time. Lockstep
+           advances one period per SET_ATTITUDE_TARGET stamped (time_boot_ms) at or after the
+           awaited time (0.5 ms tolerance), in any mode: before OFFBOARD the endpoint flies its
+           hold controller, but the stream still paces the simulation. The graph is ready when
+           the companion's HEARTBEAT has arrived (instead of a setpoint publisher).
 """
 from __future__ import annotations
 
@@ -56,8 +69,16 @@ from coni_tracker.types import ImuSample
 from sim_bridge.scenario import load_scenario
 from sim_bridge.simulator import Simulator
 
+# sim_bridge.px4_endpoint (pymavlink) is imported in mavlink mode only
+
 _EPS = 1e-9
 MODES = ('lockstep', 'realtime')
+UAV_LINKS = ('ros', 'mavlink')
+LOSS_ACTIONS = ('hold', 'land')
+MAVLINK_POLL = 0.002
+"""Wall-clock period [s] of the MAVLink endpoint's poll timer."""
+STAMP_TOLERANCE = 0.5e-3
+"""Lockstep over MAVLink: time_boot_ms has 1 ms resolution."""
 MAX_CATCH_UP = 20
 """Real-time mode: most simulation steps per timer callback when behind the wall clock; beyond
 that the simulation slips (runs slower than real time) instead of bursting."""
@@ -102,6 +123,29 @@ class SimNode(DiagnosedNode):
         self.linger = declare(self, 'linger', 0.5, 'wall time between the end and the exit '
                               '(lets subscribers receive the last messages)', lo=0.0, hi=60.0,
                               unit='s', read_only=True)
+        self.uav_link = declare(self, 'uav_link', 'ros', 'how setpoints reach the simulated UAV: '
+                                'ros (/uav/cmd/rate_thrust) or mavlink (a PX4-like endpoint)',
+                                choices=UAV_LINKS, read_only=True)
+        mav = {
+            'url': declare(self, 'mavlink_url', 'udpout:127.0.0.1:14540',
+                           'mavlink: the endpoint\'s connection (PX4 SITL sends to the '
+                           'companion\'s udpin port 14540)', read_only=True),
+            'hover': declare(self, 'mavlink_hover_throttle', 0.5,
+                             'mavlink: normalized thrust that hovers the simulated UAV (its '
+                             'MPC_THR_HOVER)', lo=0.05, hi=0.95, read_only=True),
+            'key': declare(self, 'mavlink_signing_key_file', '',
+                           'mavlink: MAVLink 2 signing key file (empty: no signing)',
+                           read_only=True),
+            'rate': declare(self, 'mavlink_telemetry_rate', 50.0,
+                            'mavlink: ATTITUDE_QUATERNION and LOCAL_POSITION_NED rate (simulated '
+                            'time)', lo=1.0, hi=1000.0, unit='Hz', read_only=True),
+            'loss': declare(self, 'offboard_loss_timeout', 0.5,
+                            'mavlink: offboard loss after this long without a setpoint '
+                            '(COM_OF_LOSS_T)', lo=0.05, hi=60.0, unit='s', read_only=True),
+            'action': declare(self, 'loss_action', 'hold', 'mavlink: on offboard loss, hold '
+                              '(AUTO.LOITER) or land (AUTO.LAND)', choices=LOSS_ACTIONS,
+                              read_only=True),
+        }
         self.frames = {k: declare(self, f'{k}_frame', v, f'frame id of the {k}', read_only=True)
                        for k, v in (('world', interface.WORLD_FRAME),
                                     ('ugv', interface.UGV_FRAME),
@@ -123,6 +167,7 @@ class SimNode(DiagnosedNode):
         except ConfigError as exc:
             raise StartupError(f'parameter scenario: {exc}') from None
         self.sim = Simulator(self.scenario)
+        self.endpoint = self._make_endpoint(mav) if self.uav_link == 'mavlink' else None
         n = self.scenario.noise
         self._imu_var = ((n.scale * n.gyro) ** 2, (n.scale * n.accel) ** 2)
         self._rel_sigma = (n.scale * n.position, n.scale * n.velocity, n.scale * n.attitude)
@@ -151,14 +196,44 @@ class SimNode(DiagnosedNode):
         self.pub_clock = self.create_publisher(Clock, interface.CLOCK, interface.CLOCK_PUB_QOS)
         self.pub_scenario = self.create_publisher(String, interface.SIM_SCENARIO,
                                                   interface.LATCHED_QOS)
-        self.sub_setpoint = self.create_subscription(TwistStamped, interface.SETPOINT,
-                                                     self._on_setpoint, interface.COMMAND_QOS)
+        self.sub_setpoint = None
+        if self.uav_link == 'ros':
+            self.sub_setpoint = self.create_subscription(
+                TwistStamped, interface.SETPOINT, self._on_setpoint, interface.COMMAND_QOS)
         self.pub_scenario.publish(String(data=yaml.safe_dump(to_dict(self.scenario),
                                                              sort_keys=False)))
         self._control_timer = self.create_timer(0.05, self._on_control, clock=self._steady)
         self._rt_timer = None
+        self._mavlink_timer = None
+        if self.endpoint is not None:
+            self._mavlink_timer = self.create_timer(MAVLINK_POLL, self._on_mavlink,
+                                                    clock=self._steady)
+        link = f', MAVLink endpoint at {mav["url"]}' if self.endpoint is not None else ''
         self.get_logger().info(f'scenario {self.scenario.name}: {self.scenario.duration:g} s, '
-                               f'{self.mode} mode')
+                               f'{self.mode} mode{link}')
+
+    def _make_endpoint(self, mav: dict):
+        from sim_bridge.px4_endpoint import Px4Endpoint
+        key = None
+        if mav['key']:
+            from coni_tracker.px4.mav import load_signing_key
+            try:
+                key = load_signing_key(mav['key'])
+            except ValueError as exc:
+                raise StartupError(f'parameter mavlink_signing_key_file: {exc}') from None
+        try:
+            return Px4Endpoint(mav['url'], signing_key=key, hover_throttle=mav['hover'],
+                               telemetry_rate=mav['rate'], offboard_loss_timeout=mav['loss'],
+                               loss_action=mav['action'], start_armed=True,
+                               start_mode='AUTO.LOITER')
+        except ValueError as exc:
+            raise StartupError(f'parameter mavlink_url: {exc}') from None
+
+    def destroy_node(self):
+        if self.endpoint is not None:
+            self.endpoint.close()
+            self.endpoint = None
+        return super().destroy_node()
 
     def _on_params(self, params) -> None:
         for p in params:
@@ -169,9 +244,13 @@ class SimNode(DiagnosedNode):
     def _graph_ready(self) -> bool:
         if self.wait_subs == 0:
             return True
+        if self.endpoint is not None:
+            commander = self.endpoint.counters['peer heartbeats'] > 0
+        else:
+            commander = self.sub_setpoint.get_publisher_count() >= 1
         return (self.pub_imu.get_subscription_count() >= self.wait_subs
                 and self.pub_rel.get_subscription_count() >= self.wait_subs
-                and self.sub_setpoint.get_publisher_count() >= 1)
+                and commander)
 
     def _on_control(self) -> None:
         now = time.monotonic()
@@ -213,10 +292,22 @@ class SimNode(DiagnosedNode):
         if self._rt_timer is not None:
             self._rt_timer.cancel()
         wall = self._end_wall - self._start_wall
+        setpoints, rejected = self._setpoint_counts()
+        px4 = ''
+        if self.endpoint is not None:
+            ep = self.endpoint
+            px4 = (f'; PX4 endpoint {ep.mode}, {"armed" if ep.armed else "disarmed"}, '
+                   f'{ep.counters["failsafes"]} failsafes')
         self.get_logger().info(
             f'simulation finished: {self.sim.t:.2f} s simulated in {wall:.1f} s wall '
-            f'(x{self.sim.t / max(wall, 1e-9):.2f}), {self.setpoints} setpoints, '
-            f'{self.rejected} rejected, {self.lockstep_timeouts} lockstep timeouts')
+            f'(x{self.sim.t / max(wall, 1e-9):.2f}), {setpoints} setpoints, '
+            f'{rejected} rejected, {self.lockstep_timeouts} lockstep timeouts{px4}')
+
+    def _setpoint_counts(self) -> tuple[int, int]:
+        if self.endpoint is None:
+            return self.setpoints, self.rejected
+        c = self.endpoint.counters
+        return c['setpoints accepted'], c['setpoints rejected']
 
     # -- stepping ---------------------------------------------------------------------------
     def _on_setpoint(self, msg: TwistStamped) -> None:
@@ -231,6 +322,22 @@ class SimNode(DiagnosedNode):
                 and sp.t >= self._awaiting - 1e-6):
             self._lockstep_advance()
 
+    def _on_mavlink(self) -> None:
+        """Poll the endpoint; in lockstep, each setpoint for the awaited time advances."""
+        if self.endpoint is None:
+            return
+        for sp in self.endpoint.poll(self.sim.t, wall=time.monotonic()):
+            if (self.state == 'running' and self.mode == 'lockstep'
+                    and self._awaiting is not None
+                    and sp.t >= self._awaiting - STAMP_TOLERANCE):
+                self._lockstep_advance()
+
+    def _uav_command(self):
+        """What the UAV flies next: the latest ROS setpoint, or the endpoint's command."""
+        if self.endpoint is None:
+            return self.command
+        return self.endpoint.command(self.sim.t, self.sim.uav.truth())
+
     def _await(self, t: float) -> None:
         self._awaiting = t
         self._await_wall = time.monotonic()
@@ -239,7 +346,7 @@ class SimNode(DiagnosedNode):
         self._period_wall.append(time.monotonic() - self._await_wall)
         self._awaiting = None
         step = min(self.period, self.scenario.duration - self.sim.t)
-        self._publish(self.sim.advance(self.command, step))
+        self._publish(self.sim.advance(self._uav_command(), step))
         if self.sim.t >= self.scenario.duration - _EPS:
             self._finish()
         else:
@@ -252,7 +359,7 @@ class SimNode(DiagnosedNode):
         n = 0
         while self.sim.t + self.rt_step <= target + _EPS and n < MAX_CATCH_UP:
             step = min(self.rt_step, self.scenario.duration - self.sim.t)
-            self._publish(self.sim.advance(self.command, step))
+            self._publish(self.sim.advance(self._uav_command(), step))
             n += 1
             if self.sim.t >= self.scenario.duration - _EPS:
                 self._finish()
@@ -274,6 +381,8 @@ class SimNode(DiagnosedNode):
         if t + _EPS >= self._next_truth / self.truth_rate and self._truth_wanted():
             self._publish_truth()
             self._next_truth = math.floor(t * self.truth_rate + 1e-6) + 1
+        if self.endpoint is not None and self.endpoint.telemetry_due(t):
+            self.endpoint.send_telemetry(t, self.sim.uav.truth())
         if t + _EPS >= self._next_clock * self.period:
             self.pub_clock.publish(Clock(clock=sec_to_stamp(t)))
             self._next_clock = math.floor(t / self.period + 1e-6) + 1
@@ -298,21 +407,30 @@ class SimNode(DiagnosedNode):
         wall = time.monotonic() - self._start_wall if self.state != 'waiting' else 0.0
         periods = np.asarray(self._period_wall) * 1e3 if self._period_wall else np.zeros(1)
         self._period_wall = []
+        setpoints, rejected = self._setpoint_counts()
         values = {
+            'uav link': self.uav_link,
             'mode': self.mode, 'state': self.state, 'scenario': self.scenario.name,
             'sim time [s]': self.sim.t, 'duration [s]': self.scenario.duration,
             'realtime factor': self.sim.t / wall if wall > 0 else 0.0,
-            'setpoints received': self.setpoints, 'setpoints rejected': self.rejected,
+            'setpoints received': setpoints, 'setpoints rejected': rejected,
             'lockstep timeouts': self.lockstep_timeouts, 'steps behind wall clock': self.behind,
             'wall ms per period median': float(np.median(periods)),
             'wall ms per period max': float(np.max(periods)),
             'imu subscribers': self.pub_imu.get_subscription_count(),
             'relative-state subscribers': self.pub_rel.get_subscription_count(),
         }
+        failsafes = 0
+        if self.endpoint is not None:
+            values.update({f'px4 {k}': v for k, v in self.endpoint.status().items()})
+            failsafes = self.endpoint.counters['failsafes']
         if self.state == 'waiting':
-            return WARN, 'waiting for subscribers', values
-        if self.rejected or self.lockstep_timeouts:
+            waiting = 'subscribers' if self.endpoint is None else 'subscribers and a HEARTBEAT'
+            return WARN, f'waiting for {waiting}', values
+        if rejected or self.lockstep_timeouts:
             return WARN, 'setpoints missing or rejected', values
+        if failsafes:
+            return WARN, f'offboard loss failsafe ({failsafes}x)', values
         return OK, self.state, values
 
 
