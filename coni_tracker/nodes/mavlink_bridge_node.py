@@ -18,6 +18,7 @@ restates the defaults), read at start-up; `hover_throttle` can also be set at ru
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
@@ -39,7 +40,7 @@ from coni_tracker.nodes.base import (
     descriptor,
     run,
 )
-from coni_tracker.nodes.conversions import stamp_to_sec, vec, world_odom
+from coni_tracker.nodes.conversions import stamp_to_sec, world_odom
 from coni_tracker.params import ConfigError, load, replace, to_dict
 from coni_tracker.px4.bridge import Px4Bridge
 from coni_tracker.px4.config import BridgeConfig
@@ -141,8 +142,10 @@ class MavlinkBridgeNode(DiagnosedNode):
 
     # -- data flow ---------------------------------------------------------------------------
     def _on_setpoint(self, msg: TwistStamped) -> None:
+        t_in = time.perf_counter()
+        w = msg.twist.angular
         self.bridge.forward(self.now(), stamp_to_sec(msg.header.stamp), msg.twist.linear.z,
-                            vec(msg.twist.angular))
+                            (w.x, w.y, w.z), received=t_in)
 
     def _on_poll(self) -> None:
         b = self.bridge

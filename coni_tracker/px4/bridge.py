@@ -22,7 +22,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from coni_tracker.frames import GRAVITY, flu_to_frd, quat_to_rot, rot_to_rpy
+from coni_tracker.frames import GRAVITY, quat_to_rot, rot_to_rpy
 from coni_tracker.px4 import mav
 from coni_tracker.px4.config import BridgeConfig
 from coni_tracker.px4.thrust import ThrustModel
@@ -121,14 +121,26 @@ class Px4Bridge:
                           f'(hover throttle from {cfg.hover_throttle_source})')
 
     # -- setpoints ---------------------------------------------------------------------------
-    def forward(self, now: float, stamp: float, thrust: float, rates_A) -> bool:
-        """Validate, convert and send one setpoint at once; False if it was not sent."""
-        t0 = time.perf_counter()
+    def forward(self, now: float, stamp: float, thrust: float, rates_A,
+                received: float | None = None) -> bool:
+        """Validate, convert and send one setpoint at once; False if it was not sent.
+
+        `received`: time.perf_counter() when the setpoint arrived (start of the latency
+        measurement; default: now). Plain floats on this path: it runs cold at 100 Hz.
+        """
+        t0 = time.perf_counter() if received is None else received
         s = self.stats
         s.setpoints_in += 1
-        rates = np.asarray(rates_A, dtype=float)
-        if not self._valid(stamp, thrust, rates):
+        try:
+            p, q, r = (float(w) for w in rates_A)
+            thrust, stamp = float(thrust), float(stamp)
+        except (TypeError, ValueError):
             s.invalid += 1
+            return False
+        lim = self.cfg.rate_limit
+        if not (math.isfinite(stamp) and 0.0 <= thrust <= self.cfg.thrust_limit
+                and -lim <= p <= lim and -lim <= q <= lim and -lim <= r <= lim):
+            s.invalid += 1                       # NaN fails every comparison
             return False
         if self._stream_start is None or self.watchdog in ('stopped', 'descend'):
             self._stream_start = now
@@ -139,7 +151,7 @@ class Px4Bridge:
         if self.link != 'up':
             s.not_forwarded += 1
             return False
-        self._send_rates(stamp, self.throttle(thrust), flu_to_frd(rates))
+        self._send_rates(stamp, self.throttle(thrust), (p, -q, -r))   # FLU -> FRD
         s.forwarded += 1
         s.latency_ms.append((time.perf_counter() - t0) * 1e3)
         return True
@@ -150,12 +162,6 @@ class Px4Bridge:
         if x != self.thrust_model.hover_throttle * thrust / GRAVITY:
             self.stats.throttle_clipped += 1
         return x
-
-    def _valid(self, stamp: float, thrust: float, rates: np.ndarray) -> bool:
-        c = self.cfg
-        return (math.isfinite(stamp) and math.isfinite(thrust) and rates.shape == (3,)
-                and bool(np.all(np.isfinite(rates))) and 0.0 <= thrust <= c.thrust_limit
-                and float(np.max(np.abs(rates))) <= c.rate_limit)
 
     def _send_rates(self, stamp: float, throttle: float, rates_FRD) -> None:
         ms = round(stamp * 1e3) % 2 ** 32 if stamp >= 0.0 else self._last_stamp_ms

@@ -35,11 +35,12 @@ TOPICS = {
 TILT_MARGIN = 0.02  # rad, as sim_bridge.closed_loop
 
 
-def read_bag(path) -> dict[str, list]:
-    """{topic: [deserialised message, ...]} of the analysed topics, in log order."""
+def read_bag(path, topics=None) -> dict[str, list]:
+    """{topic: [deserialised message, ...]} of `topics` (default: the analysed ones), in log
+    order."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
-    wanted = set(TOPICS.values())
+    wanted = set(TOPICS.values() if topics is None else topics)
     out: dict[str, list] = defaultdict(list)
     with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         conns = [c for c in reader.connections if c.topic in wanted]
