@@ -30,6 +30,14 @@ UAV link (`uav_link`):
            awaited time (0.5 ms tolerance), in any mode: before OFFBOARD the endpoint flies its
            hold controller, but the stream still paces the simulation. The graph is ready when
            the companion's HEARTBEAT has arrived (instead of a setpoint publisher).
+  external hybrid: only the UGV is simulated (same scenario, IMU model, relative-state noise);
+           the UAV's world state comes from /uav/mavlink/odom (nav_msgs/Odometry: pose in the
+           autopilot's local frame = the simulation's world W, ENU; twist in the body frame
+           FLU, REP-105, as `world_odom` writes it), e.g. PX4 SITL or a real UAV through the
+           MAVLink bridge. Each relative-state sample (eqs. 1.1-1.2) uses the latest odometry
+           (held, not extrapolated); /sim/uav/odom republishes it. Real time only; the graph is
+           ready once odometry has arrived. The simulator's own UAV is still integrated but
+           not used.
 """
 from __future__ import annotations
 
@@ -46,6 +54,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
+from coni_tracker.frames import rot_to_quat
 from coni_tracker.nodes import interface
 from coni_tracker.nodes.base import (
     OK,
@@ -62,18 +71,20 @@ from coni_tracker.nodes.conversions import (
     relative_state_to_odom,
     sec_to_stamp,
     setpoint_from_msg,
+    world_from_odom,
     world_odom,
 )
 from coni_tracker.params import ConfigError, to_dict
-from coni_tracker.types import ImuSample
+from coni_tracker.types import ImuSample, RelativeState
 from sim_bridge.scenario import load_scenario
+from sim_bridge.sensors import RelativeSensor, noise_streams, relative_from_world
 from sim_bridge.simulator import Simulator
 
 # sim_bridge.px4_endpoint (pymavlink) is imported in mavlink mode only
 
 _EPS = 1e-9
 MODES = ('lockstep', 'realtime')
-UAV_LINKS = ('ros', 'mavlink')
+UAV_LINKS = ('ros', 'mavlink', 'external')
 LOSS_ACTIONS = ('hold', 'land')
 MAVLINK_POLL = 0.002
 """Wall-clock period [s] of the MAVLink endpoint's poll timer."""
@@ -124,8 +135,13 @@ class SimNode(DiagnosedNode):
                               '(lets subscribers receive the last messages)', lo=0.0, hi=60.0,
                               unit='s', read_only=True)
         self.uav_link = declare(self, 'uav_link', 'ros', 'how setpoints reach the simulated UAV: '
-                                'ros (/uav/cmd/rate_thrust) or mavlink (a PX4-like endpoint)',
+                                'ros (/uav/cmd/rate_thrust), mavlink (a PX4-like endpoint) or '
+                                'external (UGV only; the UAV from /uav/mavlink/odom)',
                                 choices=UAV_LINKS, read_only=True)
+        if self.uav_link == 'external' and self.mode != 'realtime':
+            raise StartupError('parameter uav_link: external takes the UAV from '
+                               '/uav/mavlink/odom as it flies and cannot be lockstepped; set '
+                               'mode:=realtime')
         mav = {
             'url': declare(self, 'mavlink_url', 'udpout:127.0.0.1:14540',
                            'mavlink: the endpoint\'s connection (PX4 SITL sends to the '
@@ -168,9 +184,16 @@ class SimNode(DiagnosedNode):
             raise StartupError(f'parameter scenario: {exc}') from None
         self.sim = Simulator(self.scenario)
         self.endpoint = self._make_endpoint(mav) if self.uav_link == 'mavlink' else None
+        self.uav_external = None   # external: (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A)
+        self.uav_odoms = self.relative_missing = 0
+        self._uav_odom_wall = 0.0
         n = self.scenario.noise
         self._imu_var = ((n.scale * n.gyro) ** 2, (n.scale * n.accel) ** 2)
         self._rel_sigma = (n.scale * n.position, n.scale * n.velocity, n.scale * n.attitude)
+        if self.uav_link == 'external':   # own noise streams: the simulator's stay untouched
+            rng = noise_streams(self.scenario.seed)
+            self._ext_sensor = RelativeSensor(*self._rel_sigma, rng['position'],
+                                              rng['velocity'], rng['attitude'])
         self.command = None
         self.setpoints = self.rejected = self.lockstep_timeouts = self.behind = 0
         self.state = 'waiting'
@@ -196,10 +219,13 @@ class SimNode(DiagnosedNode):
         self.pub_clock = self.create_publisher(Clock, interface.CLOCK, interface.CLOCK_PUB_QOS)
         self.pub_scenario = self.create_publisher(String, interface.SIM_SCENARIO,
                                                   interface.LATCHED_QOS)
-        self.sub_setpoint = None
+        self.sub_setpoint = self.sub_uav_odom = None
         if self.uav_link == 'ros':
             self.sub_setpoint = self.create_subscription(
                 TwistStamped, interface.SETPOINT, self._on_setpoint, interface.COMMAND_QOS)
+        elif self.uav_link == 'external':
+            self.sub_uav_odom = self.create_subscription(
+                Odometry, interface.MAVLINK_ODOM, self._on_uav_odom, interface.SENSOR_QOS)
         self.pub_scenario.publish(String(data=yaml.safe_dump(to_dict(self.scenario),
                                                              sort_keys=False)))
         self._control_timer = self.create_timer(0.05, self._on_control, clock=self._steady)
@@ -246,6 +272,8 @@ class SimNode(DiagnosedNode):
             return True
         if self.endpoint is not None:
             commander = self.endpoint.counters['peer heartbeats'] > 0
+        elif self.uav_link == 'external':
+            commander = self.uav_external is not None
         else:
             commander = self.sub_setpoint.get_publisher_count() >= 1
         return (self.pub_imu.get_subscription_count() >= self.wait_subs
@@ -338,6 +366,34 @@ class SimNode(DiagnosedNode):
             return self.command
         return self.endpoint.command(self.sim.t, self.sim.uav.truth())
 
+    def _on_uav_odom(self, msg: Odometry) -> None:
+        """external: the UAV's world state (pose in W, twist in the body frame)."""
+        try:
+            t, p, v, R, omega = world_from_odom(msg)
+            ok = finite(t, p, v, R, omega)
+        except ValueError:                # a zero quaternion
+            ok = False
+        if not ok:
+            self.rejected += 1
+            self.get_logger().warning('dropped non-finite UAV odometry',
+                                      throttle_duration_sec=5.0)
+            return
+        self.uav_external = (t, p, v, R, omega, rot_to_quat(R))
+        self.uav_odoms += 1
+        self._uav_odom_wall = time.monotonic()
+
+    def _external_relative(self, t: float) -> RelativeState | None:
+        """external: the relative-state sample at t from the latest UAV odometry (eqs.
+        1.1-1.2) and the UGV truth at t, with the scenario's noise."""
+        if self.uav_external is None:
+            self.relative_missing += 1
+            return None
+        _, p_W_A, v_W_A, R_W_A, _, _ = self.uav_external
+        g = self.sim.ugv.state(t)
+        p, v, R_G_A = relative_from_world(g.p_W_G, g.v_W_G, g.R_W_G, g.omega_G, p_W_A, v_W_A,
+                                          R_W_A)
+        return self._ext_sensor.measure(t, p, v, rot_to_quat(R_G_A))
+
     def _await(self, t: float) -> None:
         self._awaiting = t
         self._await_wall = time.monotonic()
@@ -375,7 +431,10 @@ class SimNode(DiagnosedNode):
         for m in msgs:
             if isinstance(m, ImuSample):
                 self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
-            else:
+                continue
+            if self.uav_link == 'external':
+                m = self._external_relative(m.t)
+            if m is not None:
                 self.pub_rel.publish(relative_state_to_odom(m, ugv, uav, *self._rel_sigma))
         t = self.sim.t
         if t + _EPS >= self._next_truth / self.truth_rate and self._truth_wanted():
@@ -397,8 +456,12 @@ class SimNode(DiagnosedNode):
         g, a = tr.ugv, tr.uav
         self.pub_ugv.publish(world_odom(tr.t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
                                         self.frames['ugv']))
-        self.pub_uav.publish(world_odom(tr.t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
-                                        self.frames['uav']))
+        if self.uav_link != 'external':
+            self.pub_uav.publish(world_odom(tr.t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
+                                            self.frames['uav']))
+        elif self.uav_external is not None:
+            _, p, v, _, omega, q = self.uav_external
+            self.pub_uav.publish(world_odom(tr.t, p, v, q, omega, world, self.frames['uav']))
         self.pub_accel.publish(platform_truth_msg(tr.t, tr.a_app_G, tr.alpha_G,
                                                   self.frames['ugv']))
 
@@ -421,16 +484,26 @@ class SimNode(DiagnosedNode):
             'relative-state subscribers': self.pub_rel.get_subscription_count(),
         }
         failsafes = 0
+        stale = False
+        if self.uav_link == 'external':
+            age = time.monotonic() - self._uav_odom_wall if self.uav_odoms else float('inf')
+            values.update({'uav odometry received': self.uav_odoms,
+                           'uav odometry age [s]': age,
+                           'relative samples without odometry': self.relative_missing})
+            stale = self.state == 'running' and age > 0.5
         if self.endpoint is not None:
             values.update({f'px4 {k}': v for k, v in self.endpoint.status().items()})
             failsafes = self.endpoint.counters['failsafes']
         if self.state == 'waiting':
-            waiting = 'subscribers' if self.endpoint is None else 'subscribers and a HEARTBEAT'
+            waiting = {'ros': 'subscribers', 'mavlink': 'subscribers and a HEARTBEAT',
+                       'external': 'subscribers and UAV odometry'}[self.uav_link]
             return WARN, f'waiting for {waiting}', values
         if rejected or self.lockstep_timeouts:
             return WARN, 'setpoints missing or rejected', values
         if failsafes:
             return WARN, f'offboard loss failsafe ({failsafes}x)', values
+        if stale:
+            return WARN, 'UAV odometry stale', values
         return OK, self.state, values
 
 

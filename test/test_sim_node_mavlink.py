@@ -9,6 +9,7 @@ after, and publish telemetry of the simulated state.
 import socket
 import time
 
+import numpy as np
 import pytest
 
 pytest.importorskip('rclpy')
@@ -195,3 +196,62 @@ def test_realtime_mode_flies_the_endpoint_on_the_wall_clock():
     stamps = [ms for ms, _ in companion.telemetry]
     assert stamps and all(ms % 20 == 0 for ms in stamps)  # the 50 Hz grid of simulated time
     assert z == pytest.approx(1.5, abs=0.05)              # held at the initial position
+
+
+# -- uav_link:=external: the UGV simulated, the UAV from /uav/mavlink/odom ---------------------
+EXTERNAL_SCENARIO = """
+name: external_test
+duration: 1.0
+ugv: {yaw: 1.5707963267948966, segments: [], terrain: {roll: 0.0, pitch: 0.0}}
+"""
+
+
+def test_external_mode_needs_realtime(tmp_path):
+    from coni_tracker.nodes.base import StartupError
+    with ros_support.ros_context() as ctx, pytest.raises(StartupError, match='realtime'):
+        SimNode(context=ctx, parameter_overrides=[Parameter('uav_link', value='external')])
+
+
+def test_external_mode_relative_state_from_uav_odometry(tmp_path):
+    """UGV at rest heading north (yaw 90 deg) at the origin; UAV at (1, 2, 1.5) level heading
+    east, flying east at 0.5 m/s: in G it is at (2, -1, 1.5), moving at (0, -0.5, 0), yawed
+    -90 deg."""
+    from coni_tracker.nodes.conversions import relative_state_from_odom, world_odom
+    path = tmp_path / 'external.yaml'
+    path.write_text(EXTERNAL_SCENARIO)
+    rel, truth = [], []
+    with ros_support.ros_context() as ctx:
+        sim = SimNode(context=ctx, parameter_overrides=[
+            Parameter('scenario', value=str(path)), Parameter('noise_scale', value=0.0),
+            Parameter('mode', value='realtime'), Parameter('uav_link', value='external'),
+            Parameter('start_delay', value=0.1), Parameter('linger', value=0.0)])
+        fake = Node('fake_bridge', context=ctx)
+        pub = fake.create_publisher(Odometry, interface.MAVLINK_ODOM, interface.SENSOR_QOS)
+        fake.create_subscription(Odometry, interface.RELATIVE_ODOM, rel.append,
+                                 interface.SENSOR_QOS)
+        fake.create_subscription(Imu, interface.UGV_IMU, lambda m: None, interface.SENSOR_QOS)
+        fake.create_subscription(Odometry, interface.SIM_UAV_ODOM, truth.append,
+                                 interface.COMMAND_QOS)
+        odom = world_odom(0.0, [1.0, 2.0, 1.5], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
+                          [0.0, 0.0, 0.0], 'world', 'uav')
+        publishing = [False]
+        fake.create_timer(0.01, lambda: publishing[0] and pub.publish(odom))
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(sim)
+        executor.add_node(fake)
+        ros_support.spin_until(executor, lambda: False, 0.5)
+        assert sim.state == 'waiting' and not rel          # no UAV odometry yet
+        publishing[0] = True
+        assert ros_support.spin_until(executor, sim.finished.done, 10.0)
+        diag = sim.diagnostics()[2]
+        executor.shutdown()
+        sim.destroy_node()
+        fake.destroy_node()
+    assert len(rel) >= 90                                    # 100 Hz for 1 s (best effort)
+    rs = relative_state_from_odom(rel[-1])
+    assert rs.p_G_A == pytest.approx([2.0, -1.0, 1.5], abs=1e-6)
+    assert rs.v_G_A == pytest.approx([0.0, -0.5, 0.0], abs=1e-6)
+    s = np.sqrt(0.5)
+    assert rs.q_G_A == pytest.approx([s, 0.0, 0.0, -s], abs=1e-6)
+    assert truth and truth[-1].pose.pose.position.x == pytest.approx(1.0)
+    assert diag['uav odometry received'] > 50 and diag['relative samples without odometry'] == 0
