@@ -76,13 +76,28 @@ def discretize(model: Model, dt: float):
     I6 = np.eye(6)
     A2 = Ac @ Ac
     A3 = A2 @ Ac
-    A4 = A3 @ Ac
-    A = I6 + Ac * dt + A2 * (dt ** 2 / 2) + A3 * (dt ** 3 / 6) + A4 * (dt ** 4 / 24)
-    A_inv = I6 - Ac * dt + A2 * (dt ** 2 / 2) - A3 * (dt ** 3 / 6) + A4 * (dt ** 4 / 24)
-    S = I6 * dt + Ac * (dt ** 2 / 2) + A2 * (dt ** 3 / 6) + A3 * (dt ** 4 / 24)
-    B = S[:, :, 3:6]
-    c = np.einsum('jab,jb->ja', B, model.g)
+    even = I6 + A2 * (dt ** 2 / 2) + (A3 @ Ac) * (dt ** 4 / 24)
+    odd = Ac * dt + A3 * (dt ** 3 / 6)
+    A, A_inv = even + odd, even - odd
+    u = slice(3, 6)   # B: the input columns of S = I dt + Ac dt^2/2 + A2 dt^3/6 + A3 dt^4/24
+    B = (I6[:, u] * dt + Ac[:, :, u] * (dt ** 2 / 2) + A2[:, :, u] * (dt ** 3 / 6)
+         + A3[:, :, u] * (dt ** 4 / 24))
+    c = (B @ model.g[:, :, None])[:, :, 0]
     return A, B, c, A_inv
+
+
+def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
+    """Psi_j = A_j ... A_0 (right: A_0 ... A_j) for j = 0..N-1, A of shape (N,n,n).
+
+    A scan in log2(N) batched products (Hillis-Steele): after the step with shift s each entry
+    holds the product of the last 2s factors, P_j <- P_j P_{j-s} (right: P_{j-s} P_j).
+    """
+    P = A.copy()
+    s = 1
+    while s < len(P):
+        P[s:] = P[:-s] @ P[s:] if right else P[s:] @ P[:-s]
+        s *= 2
+    return P
 
 
 @dataclass(frozen=True)
@@ -109,13 +124,17 @@ class LtvMpc:
         N, Nc = cfg.horizon, cfg.control_horizon
         self.N, self.Nc, self.nu = N, Nc, 3 * Nc
         self.stage_input = np.minimum(np.arange(N), Nc - 1)
-        self._lower = np.arange(N)[:, None] >= np.arange(Nc - 1)[None, :]
+        # Gam's block pattern: input k < Nc-1 acts on x_{j+1} for k <= j (one 0/1 per column)
+        lower = np.arange(N)[:, None] >= np.arange(Nc - 1)[None, :]
+        self._lower = np.repeat(lower, 3, axis=1)[:, None, :].astype(float)
         self.hold_count = np.bincount(self.stage_input, minlength=Nc).astype(float)
+        self._hold_diag = np.repeat(self.hold_count, 3)
         self.tan_tilt = float(np.tan(vehicle.tilt_max))
         self.uz_max = vehicle.thrust_max / np.sqrt(1.0 + 2.0 * self.tan_tilt ** 2)
         self._triu = np.triu_indices(self.nu)
         order = np.lexsort((self._triu[0], self._triu[1]))  # CSC order: by column, then row
         self._triu = (self._triu[0][order], self._triu[1][order])
+        self._triu_flat = np.ravel_multi_index(self._triu, (self.nu, self.nu))
         P0 = sparse.csc_matrix((np.ones(len(order)), self._triu), shape=(self.nu, self.nu))
         self._A = self._constraint_matrix()
         m = self._A.shape[0]
@@ -125,6 +144,8 @@ class LtvMpc:
                            max_iter=cfg.max_iter, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel,
                            adaptive_rho=True, check_termination=5)
         self._n_px = len(order)
+        self._tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], Nc)
+        self._tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], Nc)
         self._u_prev: np.ndarray | None = None
         self.stage0: tuple | None = None     # (A_0, B_0, c_0) of the last solve
         self.solves = 0
@@ -155,33 +176,27 @@ class LtvMpc:
         lo, hi = c - half, c + half
         lo[:, 2] = np.maximum(lo[:, 2], z_lo)
         hi[:, 2] = np.minimum(hi[:, 2], z_hi)
-        tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], self.Nc)
-        tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], self.Nc)
-        return (np.concatenate([lo.ravel(), tilt_lo]), np.concatenate([hi.ravel(), tilt_hi]))
+        return (np.concatenate([lo.ravel(), self._tilt_lo]),
+                np.concatenate([hi.ravel(), self._tilt_hi]))
 
     def condense(self, x0, A, B, c, A_inv):
         """x_{j+1} = Gam_j U + free_j for j = 0..N-1; returns Gam (N,6,nu), free (N,6).
 
         With Psi_j = A_j ... A_0, the effect of stage k on x_{j+1} is Psi_j Psi_k^-1 B_k, so
-        the sums over k become cumulative sums: one short 6x6 product loop, the rest batched.
+        the sums over k become cumulative sums; the Psi_j are prefix products (a log2(N) scan),
+        everything is batched.
         """
         N, Nc = self.N, self.Nc
-        Psi = np.empty((N, 6, 6))
-        Psi_inv = np.empty((N, 6, 6))
-        acc, acc_inv = np.eye(6), np.eye(6)
-        for j in range(N):
-            acc = A[j] @ acc
-            acc_inv = acc_inv @ A_inv[j]
-            Psi[j], Psi_inv[j] = acc, acc_inv
+        Psi = _prefix_products(A)
+        Psi_inv = _prefix_products(A_inv, right=True)     # A_inv_0 ... A_inv_j = Psi_j^-1
         Y = Psi_inv @ B                                   # (N,6,3)
-        Z = np.zeros((N, 6, Nc, 3))
-        Z[:, :, :Nc - 1] = np.where(self._lower[:, None, :, None],
-                                    Y[None, :Nc - 1].transpose(0, 2, 1, 3), 0.0)
-        Z[Nc - 1:, :, Nc - 1] = np.cumsum(Y[Nc - 1:], axis=0)   # inputs held after Nc
-        Zflat = Z.reshape(N, 6, 3 * Nc)
-        Gam = Psi @ Zflat
-        free = np.einsum('jab,jb->ja', Psi, x0 + np.cumsum(np.einsum('jab,jb->ja', Psi_inv, c),
-                                                             axis=0))
+        Gam = np.zeros((N, 6, 3 * Nc))
+        k = 3 * (Nc - 1)
+        Ycat = Y[:Nc - 1].transpose(1, 0, 2).reshape(6, k)      # [Y_0 ... Y_{Nc-2}]
+        Gam[:, :, :k] = (Psi @ Ycat) * self._lower
+        Gam[Nc - 1:, :, k:] = Psi[Nc - 1:] @ np.cumsum(Y[Nc - 1:], axis=0)  # inputs held after Nc
+        free = (Psi @ (x0 + np.cumsum((Psi_inv @ c[:, :, None])[:, :, 0], axis=0))[:, :, None]
+                )[:, :, 0]
         return Gam, free
 
     def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
@@ -203,13 +218,15 @@ class LtvMpc:
         f = Gw.T @ (err[:-1] * sq).ravel() + Gam[-1].T @ (P_term @ err[-1])
         u_ref = model.equilibrium_input(p_ref)
         r = weights.r
-        H[np.diag_indices(self.nu)] += np.repeat(self.hold_count, 3) * np.tile(r, self.Nc)
+        diag = H.ravel()[::self.nu + 1]                 # a view: H's diagonal
+        diag += self._hold_diag * np.tile(r, self.Nc)
         u_ref_sum = u_ref[:self.Nc].copy()
         u_ref_sum[-1] = u_ref[self.Nc - 1:].sum(axis=0)
         f -= (u_ref_sum * r).ravel()
-        scale = 1.0 / float(np.mean(np.diag(H)))
+        scale = 1.0 / float(np.mean(diag))
         lo, hi = self._bounds(u_ref[:self.Nc].copy(), tighten)
-        self._solver.update(Px=2.0 * scale * H[self._triu], q=2.0 * scale * f, l=lo, u=hi)
+        self._solver.update(Px=(2.0 * scale) * H.ravel()[self._triu_flat], q=(2.0 * scale) * f,
+                            l=lo, u=hi)
         if self._u_prev is not None:
             shifted = np.concatenate([self._u_prev[3:], self._u_prev[-3:]])
             self._solver.warm_start(x=shifted)
@@ -225,7 +242,7 @@ class LtvMpc:
             U = np.clip(base, lo[:self.nu], hi[:self.nu])
         self._u_prev = U.copy()
         Uc = U.reshape(self.Nc, 3)
-        x_pred = np.einsum('jai,i->ja', Gam, U) + free
+        x_pred = Gam @ U + free
         return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(), x_pred=x_pred,
                            status=status, iterations=int(res.info.iter),
                            solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok)
