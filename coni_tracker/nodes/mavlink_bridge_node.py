@@ -108,6 +108,9 @@ class MavlinkBridgeNode(DiagnosedNode):
                                f'{"on" if key else "off"}, auto_offboard '
                                f'{self.cfg.auto_offboard}, auto_arm {self.cfg.auto_arm}')
 
+    def _wall(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
+
     def _log(self, level: str, text: str) -> None:
         log = self.get_logger()
         {'info': log.info, 'warn': log.warning, 'error': log.error}[level](text)
@@ -134,7 +137,7 @@ class MavlinkBridgeNode(DiagnosedNode):
 
     def _service(self, name: str):
         def handle(_request, response):
-            why = self.bridge.command(self.now(), name)
+            why = self.bridge.command(self._wall(), name)
             response.success = not why
             response.message = why or f'{name} sent'
             return response
@@ -149,7 +152,7 @@ class MavlinkBridgeNode(DiagnosedNode):
 
     def _on_poll(self) -> None:
         b = self.bridge
-        b.spin_once(self.now())
+        b.spin_once(self.now(), self._wall())
         v = b.vehicle
         state = (v.mode, v.armed, b.link)
         if state != self._published_state:

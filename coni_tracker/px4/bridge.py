@@ -1,7 +1,7 @@
 """The offboard bridge to PX4 over MAVLink 2, without ROS: setpoints out, vehicle state in.
 
     bridge = Px4Bridge(BridgeConfig(url='udpin:127.0.0.1:14540'), log=print)
-    bridge.spin_once(now)                        # read the link, heartbeat, watchdog, engage
+    bridge.spin_once(now, wall)                  # read the link, heartbeat, watchdog, engage
     bridge.forward(now, stamp, thrust, rates_A)  # one controller setpoint, sent at once
 
 Out: a HEARTBEAT every `heartbeat_period` (MAV_TYPE_ONBOARD_CONTROLLER) and one
@@ -11,7 +11,10 @@ in the ignored field, body rates FLU -> FRD (p, -q, -r), normalized thrust from 
 PX4 stand-in paces its lockstep with it). In: HEARTBEAT (mode, armed, link liveness),
 ATTITUDE_QUATERNION, LOCAL_POSITION_NED, COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER).
 
-Time `now` is injected (the node's clock); nothing here sleeps or spawns threads.
+Two injected time bases: `now` is the node's clock (simulated time under use_sim_time), on which
+the setpoint stream lives (watchdog, stream duration before OFFBOARD, state stamps); `wall` is a
+monotonic wall clock for everything the autopilot times (heartbeats, link timeout, command
+timeouts). Nothing here sleeps or spawns threads.
 """
 from __future__ import annotations
 
@@ -172,22 +175,26 @@ class Px4Bridge:
             float(throttle))
 
     # -- the periodic part -------------------------------------------------------------------
-    def spin_once(self, now: float) -> None:
-        """Read what arrived, send the heartbeat, run link, watchdog and engage logic."""
-        self._read(now)
-        if now >= self._next_heartbeat:
+    def spin_once(self, now: float, wall: float | None = None) -> None:
+        """Read what arrived, send the heartbeat, run link, watchdog and engage logic.
+
+        `wall` defaults to `now` (one clock for both).
+        """
+        wall = now if wall is None else wall
+        self._read(now, wall)
+        if wall >= self._next_heartbeat:
             self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                                          mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                          mavlink.MAV_STATE_ACTIVE)
-            self._next_heartbeat = now + self.cfg.heartbeat_period
-        self._check_link(now)
+            self._next_heartbeat = wall + self.cfg.heartbeat_period
+        self._check_link(wall)
         self._run_watchdog(now)
         if self.link == 'up':
-            self._request_hover_param(now)
-            self._run_command(now)
-            self._run_engage(now)
+            self._request_hover_param(wall)
+            self._run_command(wall)
+            self._run_engage(now, wall)
 
-    def _read(self, now: float) -> None:
+    def _read(self, now: float, wall: float) -> None:
         for _ in range(MAX_MESSAGES_PER_SPIN):
             try:
                 msg = self.conn.recv_msg()
@@ -208,9 +215,9 @@ class Px4Bridge:
                 continue
             handler = self._HANDLERS.get(kind)
             if handler is not None:
-                handler(self, now, msg)
+                handler(self, now, wall, msg)
 
-    def _on_heartbeat(self, now: float, m) -> None:
+    def _on_heartbeat(self, now: float, wall: float, m) -> None:
         if m.autopilot == mavlink.MAV_AUTOPILOT_INVALID or m.type in (
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
             return                               # not the autopilot (a GCS, another companion)
@@ -227,14 +234,14 @@ class Px4Bridge:
                 self.engage = 'released'
                 self._log('warn', f'autopilot left OFFBOARD/armed ({mode}): not re-engaging '
                                   '(a pilot or failsafe took over)')
-        v.heartbeat_t, v.custom_mode, v.mode, v.armed = now, m.custom_mode, mode, armed
+        v.heartbeat_t, v.custom_mode, v.mode, v.armed = wall, m.custom_mode, mode, armed
         v.system_status = m.system_status
         p = self.pending
         if p is not None and p.acked_t is not None and p.confirm(v):
             self._log('info', f'{p.name}: confirmed by the autopilot')
             self.pending = None
 
-    def _on_attitude(self, now: float, m) -> None:
+    def _on_attitude(self, now: float, wall: float, m) -> None:
         q = np.array([m.q1, m.q2, m.q3, m.q4], dtype=float)
         rates = np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(rates))) or np.linalg.norm(q) < 0.5:
@@ -243,7 +250,7 @@ class Px4Bridge:
         v = self.vehicle
         v.q_NED_FRD, v.rates_FRD, v.attitude_t = q / np.linalg.norm(q), rates, now
 
-    def _on_local_position(self, now: float, m) -> None:
+    def _on_local_position(self, now: float, wall: float, m) -> None:
         p = np.array([m.x, m.y, m.z], dtype=float)
         vel = np.array([m.vx, m.vy, m.vz], dtype=float)
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel))):
@@ -252,26 +259,26 @@ class Px4Bridge:
         v = self.vehicle
         v.p_NED, v.v_NED, v.position_t = p, vel, now
 
-    def _on_ack(self, now: float, m) -> None:
+    def _on_ack(self, now: float, wall: float, m) -> None:
         p = self.pending
         if p is None or m.command != p.command or p.acked_t is not None:
             return                               # late, duplicate or not ours
         if m.result == mavlink.MAV_RESULT_ACCEPTED:
-            p.acked_t = now
+            p.acked_t = wall
             self._log('info', f'{p.name}: accepted')
             if p.confirm(self.vehicle):
                 self.pending = None
         elif m.result == mavlink.MAV_RESULT_IN_PROGRESS:
-            p.sent_t = now
+            p.sent_t = wall
         else:
             self.stats.commands_refused += 1
             result = mavlink.enums['MAV_RESULT'][m.result].name if m.result in \
                 mavlink.enums['MAV_RESULT'] else str(m.result)
             self._log('warn', f'{p.name}: refused by the autopilot ({result}), '
                               f'attempt {p.attempts} of {self.cfg.command_retries + 1}')
-            self._retry_or_fail(now, p)
+            self._retry_or_fail(wall, p)
 
-    def _on_param_value(self, now: float, m) -> None:
+    def _on_param_value(self, now: float, wall: float, m) -> None:
         name = m.param_id.rstrip('\x00') if isinstance(m.param_id, str) else m.param_id
         if name != HOVER_PARAM or not math.isfinite(m.param_value):
             return
@@ -299,13 +306,13 @@ class Px4Bridge:
                                  'COMMAND_ACK': _on_ack, 'PARAM_VALUE': _on_param_value}
 
     # -- link, watchdog ----------------------------------------------------------------------
-    def _check_link(self, now: float) -> None:
+    def _check_link(self, wall: float) -> None:
         v = self.vehicle
-        if self.link == 'up' and now - v.heartbeat_t > self.cfg.link_timeout:
+        if self.link == 'up' and wall - v.heartbeat_t > self.cfg.link_timeout:
             self.link = 'lost'
             self.stats.link_losses += 1
             self._log('warn', f'link lost: no autopilot HEARTBEAT for '
-                              f'{now - v.heartbeat_t:.1f} s; state reset, waiting for it')
+                              f'{wall - v.heartbeat_t:.1f} s; state reset, waiting for it')
             self.vehicle = VehicleState()
             self.pending = None
             self.hover_from_autopilot = None
@@ -345,17 +352,17 @@ class Px4Bridge:
         k, lim = self.cfg.descend_level_gain, self.cfg.descend_rate_max
         return np.clip(np.array([-k * roll, -k * pitch, 0.0]), -lim, lim)
 
-    def _request_hover_param(self, now: float) -> None:
-        if self.hover_from_autopilot is not None or now < self._next_param_request:
+    def _request_hover_param(self, wall: float) -> None:
+        if self.hover_from_autopilot is not None or wall < self._next_param_request:
             return
         self.conn.mav.param_request_read_send(self.cfg.target_system,
                                               self.cfg.target_component,
                                               HOVER_PARAM.encode(), -1)
-        self._next_param_request = now + 1.0
+        self._next_param_request = wall + 1.0
 
     # -- commands and automatic engagement -----------------------------------------------------
-    def command(self, now: float, name: str) -> str:
-        """Start a command by name: 'offboard', 'arm', 'disarm', 'land', 'hold'.
+    def command(self, wall: float, name: str) -> str:
+        """Start a command by name: 'offboard', 'arm', 'disarm', 'land', 'hold' (at `wall`).
 
         Returns '' when sent, else why not (no link, another command pending).
         """
@@ -380,46 +387,46 @@ class Px4Bridge:
             return f'unknown command {name!r} (one of {", ".join(table)})'
         cmd, params, confirm = table[name]
         self.pending = PendingCommand(name, cmd, params, confirm)
-        self._send_command(now, self.pending)
+        self._send_command(wall, self.pending)
         return ''
 
-    def _send_command(self, now: float, p: PendingCommand) -> None:
+    def _send_command(self, wall: float, p: PendingCommand) -> None:
         p.attempts += 1
-        p.sent_t, p.acked_t, p.retry_t = now, None, None
+        p.sent_t, p.acked_t, p.retry_t = wall, None, None
         params = (*p.params, *(0.0,) * (7 - len(p.params)))
         self.conn.mav.command_long_send(self.cfg.target_system, self.cfg.target_component,
                                         p.command, p.attempts - 1, *params)
         self.stats.commands_sent += 1
         self._log('info', f'{p.name}: sent (attempt {p.attempts})')
 
-    def _retry_or_fail(self, now: float, p: PendingCommand) -> None:
+    def _retry_or_fail(self, wall: float, p: PendingCommand) -> None:
         if p.attempts > self.cfg.command_retries:
             self.pending = None
             self._log('error', f'{p.name}: gave up after {p.attempts} attempts')
             if self.engage not in ('off', 'engaged'):
                 self.engage = 'failed'
             return
-        p.retry_t = now + self.cfg.command_timeout
+        p.retry_t = wall + self.cfg.command_timeout
 
-    def _run_command(self, now: float) -> None:
+    def _run_command(self, wall: float) -> None:
         p = self.pending
         if p is None:
             return
         c = self.cfg
         if p.retry_t is not None:
-            if now >= p.retry_t:
-                self._send_command(now, p)
-        elif p.acked_t is None and now - p.sent_t > c.command_timeout:
+            if wall >= p.retry_t:
+                self._send_command(wall, p)
+        elif p.acked_t is None and wall - p.sent_t > c.command_timeout:
             self._log('warn', f'{p.name}: no COMMAND_ACK within {c.command_timeout:g} s')
-            self._retry_or_fail(now, p)
+            self._retry_or_fail(wall, p)
             if self.pending is p and p.retry_t is not None:
-                self._send_command(now, p)
-        elif p.acked_t is not None and now - p.acked_t > c.confirm_timeout:
+                self._send_command(wall, p)
+        elif p.acked_t is not None and wall - p.acked_t > c.confirm_timeout:
             self._log('warn', f'{p.name}: accepted but not shown by the HEARTBEAT within '
                               f'{c.confirm_timeout:g} s')
-            self._retry_or_fail(now, p)
+            self._retry_or_fail(wall, p)
 
-    def _run_engage(self, now: float) -> None:
+    def _run_engage(self, now: float, wall: float) -> None:
         """auto_offboard / auto_arm: each step only after its precondition holds."""
         if self.engage not in ('waiting', 'offboard', 'arm') or self.pending is not None:
             return
@@ -434,12 +441,12 @@ class Px4Bridge:
                 self._log('warn', 'autopilot left OFFBOARD before arming: not re-engaging')
             elif c.auto_offboard and streaming:
                 self.engage = 'offboard'
-                self.command(now, 'offboard')
+                self.command(wall, 'offboard')
             return
         if not v.armed:
             if c.auto_arm and self.watchdog == 'ok':
                 self.engage = 'arm'
-                self.command(now, 'arm')
+                self.command(wall, 'arm')
             return
         self.engage = 'engaged'
         self._log('info', 'engaged: OFFBOARD and armed, flying the controller\'s setpoints')
