@@ -1,7 +1,7 @@
 """coni-tracker-demo: the full ROS 2 stack against the simulator, recorded to a rosbag2 (MCAP).
 
     coni-tracker-demo [--scenario FILE] [--duration S] [--out DIR] [--mode lockstep|realtime]
-                      [--realtime-factor F]
+                      [--realtime-factor F] [--uav-link ros|mavlink] [--mavlink URL]
 
 Starts the simulator and the three nodes as separate processes talking over DDS (localhost
 discovery, a random free ROS_DOMAIN_ID), records every topic to DIR/bag with a `BagRecorder`
@@ -9,6 +9,13 @@ in this process, shows the simulated-time progress, and at the end stops the nod
 closes the bag and prints coni-tracker-eval's metrics computed from the bag (plots, metrics.json
 and series.npz in DIR; node logs in DIR/logs; recorder message counts in DIR/recorded.json).
 The last stdout line is the metrics JSON.
+
+MAVLink: `--uav-link mavlink` puts the simulated UAV behind the simulator's PX4-like endpoint
+and adds `mavlink_bridge_node` (the bridge reads MPC_THR_HOVER, enters OFFBOARD by itself);
+`--mavlink URL` flies a real autopilot (PX4 SITL: udpin:127.0.0.1:14540) in hybrid mode: the
+simulator runs only the UGV in real time and takes the UAV from the bridge's odometry. The UAV
+takes off to the reference while the UGV waits (`--takeoff-time`, prepended at rest), flies the
+scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm.
 """
 from __future__ import annotations
 
@@ -53,6 +60,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--timeout', type=float, default=0.0,
                    help='give up after this many wall seconds (default: 20 x duration + 60)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--uav-link', choices=('ros', 'mavlink'), default='ros',
+                   help='mavlink: the setpoints reach the simulated UAV through '
+                        'mavlink_bridge_node and the simulator\'s PX4-like endpoint')
+    p.add_argument('--sim-hover-throttle', type=float, default=0.5,
+                   help='--uav-link mavlink: the simulated vehicle\'s MPC_THR_HOVER')
+    p.add_argument('--bridge-hover-throttle', type=float,
+                   help='the bridge flies with this hover_throttle instead of reading '
+                        'MPC_THR_HOVER (e.g. to try coni-tracker-thrust-cal)')
+    p.add_argument('--mavlink', metavar='URL',
+                   help='fly the autopilot at URL (hybrid: only the UGV is simulated, real '
+                        'time); PX4 SITL: udpin:127.0.0.1:14540')
+    p.add_argument('--takeoff-time', type=float, default=8.0,
+                   help='--mavlink: seconds at rest prepended to the scenario for the take-off')
+    p.add_argument('--land-timeout', type=float, default=30.0,
+                   help='--mavlink: wall seconds to wait for the disarm after the landing')
     return p
 
 
@@ -78,7 +100,39 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
             'realtime_factor': float(args.realtime_factor),
             'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
     }
+    if args.mavlink or args.uav_link == 'mavlink':
+        bridge = {'use_sim_time': True, 'auto_offboard': True, 'auto_arm': True}
+        sim = params['sim']['ros__parameters']
+        if args.mavlink:
+            bridge['url'] = args.mavlink
+            sim['uav_link'] = 'external'
+        else:
+            port = free_udp_port()
+            bridge.update(url=f'udpin:127.0.0.1:{port}', hover_throttle_source='autopilot')
+            sim.update(uav_link='mavlink', mavlink_url=f'udpout:127.0.0.1:{port}',
+                       mavlink_hover_throttle=float(args.sim_hover_throttle))
+        if args.bridge_hover_throttle is not None:
+            bridge.update(hover_throttle_source='parameter',
+                          hover_throttle=float(args.bridge_hover_throttle))
+        params['mavlink_bridge'] = {'ros__parameters': bridge}
     return params
+
+
+def free_udp_port() -> int:
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def with_takeoff(scenario, seconds: float) -> dict:
+    """The scenario as a mapping with `seconds` at rest prepended (hybrid take-off)."""
+    from coni_tracker.params import to_dict
+    data = to_dict(scenario)
+    rest = {'duration': float(seconds), 'accel': 0.0, 'yaw_accel': 0.0}
+    data['ugv']['segments'] = [rest, *data['ugv']['segments']]
+    data['duration'] = float(scenario.duration + seconds)
+    return data
 
 
 def pick_domain(requested: int | None) -> int:
@@ -127,8 +181,21 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
     _clean_bag_dir(bag)
+    scenario_arg = args.scenario
+    nodes = ONBOARD
+    if args.mavlink or args.uav_link == 'mavlink':
+        nodes = (*ONBOARD, 'mavlink_bridge')
+    if args.mavlink:
+        if args.mode != 'realtime':
+            print('coni-tracker-demo: --mavlink flies a real autopilot: real-time mode',
+                  file=sys.stderr)
+            args.mode = 'realtime'
+        path = out / 'scenario.yaml'
+        path.write_text(yaml.safe_dump(with_takeoff(scenario, args.takeoff_time),
+                                       sort_keys=False))
+        scenario, scenario_arg = load_scenario(path), str(path.resolve())
     params_path = out / 'params.yaml'
-    params_path.write_text(yaml.safe_dump(demo_params(args.scenario, scenario, args),
+    params_path.write_text(yaml.safe_dump(demo_params(scenario_arg, scenario, args),
                                           sort_keys=False))
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -167,11 +234,11 @@ def main(argv=None) -> int:
     wall0 = time.monotonic()
     status = 'ok'
     try:
-        for name in ONBOARD:
+        for name in nodes:
             group.start(name, ros_args)
         while not recorder.subscribed(ONBOARD_TOPICS):
             executor.spin_once(timeout_sec=0.1)
-            _check_children(group, ONBOARD)
+            _check_children(group, nodes)
             if time.monotonic() - wall0 > 60.0:
                 raise RuntimeError('the onboard nodes did not come up within 60 s')
         group.start('sim', ros_args)
@@ -181,12 +248,14 @@ def main(argv=None) -> int:
             while group.alive('sim'):
                 executor.spin_once(timeout_sec=0.05)
                 bar.update(round(progress['t'] - bar.n, 2))
-                _check_children(group, ONBOARD)
+                _check_children(group, nodes)
                 if time.monotonic() - wall0 > timeout:
                     raise RuntimeError(f'no end of simulation within {timeout:g} s')
             bar.update(round(scenario.duration - bar.n, 2))
         if group.poll().get('sim') != 0:
             raise RuntimeError(f'the simulator failed:\n{group.tail("sim")}')
+        if args.mavlink:
+            land_and_disarm(recorder, executor, args.land_timeout)
         end = time.monotonic() + 1.0           # in-flight messages and the last diagnostics
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
@@ -228,6 +297,32 @@ def main(argv=None) -> int:
           f" ms; plots in {out}", file=sys.stderr)
     print(json.dumps(metrics))
     return 1 if failed else 0
+
+
+def land_and_disarm(node, executor, timeout: float) -> None:
+    """Ask the bridge for MAV_CMD_NAV_LAND, then wait for the autopilot to disarm."""
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+    armed = {'value': True}
+    node.create_subscription(Bool, interface.MAVLINK_ARMED,
+                             lambda m: armed.__setitem__('value', m.data), interface.LATCHED_QOS)
+    client = node.create_client(Trigger, f'{interface.MAVLINK_NS}/land')
+    if not client.wait_for_service(timeout_sec=5.0):
+        raise RuntimeError('the bridge\'s land service is not available')
+    deadline = time.monotonic() + timeout
+    sent = False
+    while armed['value'] and time.monotonic() < deadline:
+        if not sent:
+            future = client.call_async(Trigger.Request())
+            executor.spin_until_future_complete(future, timeout_sec=5.0)
+            result = future.result()
+            sent = result is not None and result.success
+            print(f'coni-tracker-demo: land: {result.message if result else "no answer"}',
+                  file=sys.stderr)
+        executor.spin_once(timeout_sec=0.1)
+    if armed['value']:
+        raise RuntimeError(f'the autopilot did not land and disarm within {timeout:g} s')
+    print('coni-tracker-demo: landed and disarmed', file=sys.stderr)
 
 
 def _check_children(group: ProcessGroup, names) -> None:

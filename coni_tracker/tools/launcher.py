@@ -29,6 +29,7 @@ NODES = {
     'ukf': 'coni_tracker.nodes.ukf_node',
     'mpc': 'coni_tracker.nodes.mpc_node',
     'sim': 'sim_bridge.sim_node',
+    'mavlink_bridge': 'coni_tracker.nodes.mavlink_bridge_node',
 }
 ONBOARD = ('imu_preprocessor', 'ukf', 'mpc')
 
