@@ -23,7 +23,7 @@ class NoiseMonitor:
         self.tau_s = tau_s
         self.clip = clip
         self.max_ratio = max_ratio
-        self._hist: list[tuple[float, np.ndarray]] = []
+        self._hist: list[tuple[float, list[float]]] = []
         self.samples = 0
         self.warmup = 20
 
@@ -32,9 +32,12 @@ class NoiseMonitor:
         return math.sqrt(self.var)
 
     def update(self, t: float, z: np.ndarray) -> None:
-        """Add a sample; irregular spacing (ratio of intervals > max_ratio) restarts the triple."""
+        """Add a sample; irregular spacing (ratio of intervals > max_ratio) restarts the triple.
+
+        Scalar code on the few components (numpy's per-call cost dominates at length 3); up to
+        8 components the sum runs in numpy's order, so results are np.mean's to the bit."""
         hist = self._hist
-        hist.append((t, np.asarray(z, dtype=float)))
+        hist.append((t, np.asarray(z, dtype=float).ravel().tolist()))
         if len(hist) > 3:
             hist.pop(0)
         if len(hist) < 3:
@@ -44,8 +47,11 @@ class NoiseMonitor:
         if not (h0 > 0.0 and h1 > 0.0) or max(h0, h1) > self.max_ratio * min(h0, h1):
             del hist[:-1]
             return
-        d = z2 - 2.0 * z1 + z0
-        v = float(np.mean(d * d) / 6.0)
+        sq = 0.0
+        for y0, y1, y2 in zip(z0, z1, z2, strict=True):
+            d = y2 - 2.0 * y1 + y0
+            sq += d * d
+        v = sq / len(z2) / 6.0
         # a plain running mean until tau_s worth of samples is in (fast, unbiased start-up),
         # then the exponential average with outliers clipped
         a = max(1.0 / (self.samples + 1), 1.0 - math.exp(-h1 / self.tau_s))
@@ -56,4 +62,4 @@ class NoiseMonitor:
 
     def scale(self, sigma_nominal: float, lo: float = 0.25, hi: float = 100.0) -> float:
         """(sigma / sigma_nominal)^2, clipped: the factor on a nominal noise variance."""
-        return float(np.clip(self.var / sigma_nominal ** 2, lo, hi))
+        return min(max(self.var / sigma_nominal ** 2, lo), hi)
