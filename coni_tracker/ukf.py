@@ -13,7 +13,6 @@ import math
 import numpy as np
 import scipy.linalg
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
-from filterpy.kalman.unscented_transform import unscented_transform
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.frames import skew
@@ -117,6 +116,15 @@ def _upper_cholesky(M) -> np.ndarray:
 def confidence(P, gamma_p: float) -> float:
     """Eq. (2.11): c_ukf = 1 / (1 + tr(P) / gamma_p), in (0, 1]."""
     return 1.0 / (1.0 + float(np.trace(P)) / gamma_p)
+
+
+def unscented_transform(sigmas, Wm, Wc, noise_cov) -> tuple[np.ndarray, np.ndarray]:
+    """Eqs. (2.7)-(2.8): mean sum_i Wm_i X_i and covariance sum_i Wc_i (X_i - x)(X_i - x)' + noise
+    of sigma points X (rows); filterpy's `unscented_transform` for additive states, without
+    its (2n+1)^2 diagonal weight matrix."""
+    x = Wm @ sigmas
+    y = sigmas - x
+    return x, (y.T * Wc) @ y + noise_cov
 
 
 class _SigmaPoints(MerweScaledSigmaPoints):
@@ -321,8 +329,8 @@ class PlatformUkf:
 
     def _z(self, meas: PlatformMeasurement) -> np.ndarray:
         acc = meas.f_imu_G if self.lever_arm_in_ukf else meas.a_app_G
-        parts = [meas.omega_G] + ([meas.alpha_G] if self._alpha_row else []) + [acc]
-        return np.concatenate([np.asarray(p, dtype=float).reshape(3) for p in parts])
+        parts = (meas.omega_G, meas.alpha_G, acc) if self._alpha_row else (meas.omega_G, acc)
+        return np.asarray(parts, dtype=float).reshape(-1)
 
     # -- numerics ------------------------------------------------------------------------
     def _sqrt(self, M) -> np.ndarray:
@@ -395,7 +403,7 @@ class PlatformUkf:
         Refused (counted in `rejected`): non-finite values, meas.t not after the last
         measurement or before the filter time."""
         vectors = (meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G)
-        if not math.isfinite(meas.t) or not all(np.all(np.isfinite(v)) for v in vectors):
+        if not math.isfinite(meas.t) or not np.isfinite(vectors).all():
             self.rejected += 1
             return False
         if self.t is None:
