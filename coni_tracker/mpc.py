@@ -170,9 +170,9 @@ class LtvMpc:
         z_lo = min(self.vehicle.thrust_min + tighten, 0.5 * self.uz_max)
         z_hi = max(self.uz_max - tighten, z_lo + 0.1)
         c = u_ref_in.copy()
-        c[:, 2] = np.clip(c[:, 2], z_lo, z_hi)
+        c[:, 2] = np.minimum(np.maximum(c[:, 2], z_lo), z_hi)        # np.clip, less overhead
         xy_max = self.tan_tilt * c[:, 2:3]
-        c[:, :2] = np.clip(c[:, :2], -xy_max, xy_max)
+        c[:, :2] = np.minimum(np.maximum(c[:, :2], -xy_max), xy_max)
         lo, hi = c - half, c + half
         lo[:, 2] = np.maximum(lo[:, 2], z_lo)
         hi[:, 2] = np.minimum(hi[:, 2], z_hi)
@@ -190,10 +190,11 @@ class LtvMpc:
         Psi = _prefix_products(A)
         Psi_inv = _prefix_products(A_inv, right=True)     # A_inv_0 ... A_inv_j = Psi_j^-1
         Y = Psi_inv @ B                                   # (N,6,3)
-        Gam = np.zeros((N, 6, 3 * Nc))
+        Gam = np.empty((N, 6, 3 * Nc))
         k = 3 * (Nc - 1)
         Ycat = Y[:Nc - 1].transpose(1, 0, 2).reshape(6, k)      # [Y_0 ... Y_{Nc-2}]
-        Gam[:, :, :k] = (Psi @ Ycat) * self._lower
+        np.multiply(Psi @ Ycat, self._lower, out=Gam[:, :, :k])
+        Gam[:Nc - 1, :, k:] = 0.0
         Gam[Nc - 1:, :, k:] = Psi[Nc - 1:] @ np.cumsum(Y[Nc - 1:], axis=0)  # inputs held after Nc
         free = (Psi @ (x0 + np.cumsum((Psi_inv @ c[:, :, None])[:, :, 0], axis=0))[:, :, None]
                 )[:, :, 0]
@@ -219,11 +220,11 @@ class LtvMpc:
         u_ref = model.equilibrium_input(p_ref)
         r = weights.r
         diag = H.ravel()[::self.nu + 1]                 # a view: H's diagonal
-        diag += self._hold_diag * np.tile(r, self.Nc)
+        diag += (self._hold_diag.reshape(self.Nc, 3) * r).ravel()
         u_ref_sum = u_ref[:self.Nc].copy()
         u_ref_sum[-1] = u_ref[self.Nc - 1:].sum(axis=0)
         f -= (u_ref_sum * r).ravel()
-        scale = 1.0 / float(np.mean(diag))
+        scale = 1.0 / (float(diag.sum()) / self.nu)   # 1 / mean of H's diagonal
         lo, hi = self._bounds(u_ref[:self.Nc].copy(), tighten)
         self._solver.update(Px=(2.0 * scale) * H.ravel()[self._triu_flat], q=(2.0 * scale) * f,
                             l=lo, u=hi)

@@ -26,6 +26,7 @@ class RelativeStateFilter:
         q_d = cfg.q_dist ** 2 if cfg.disturbance else 0.0
         self.kf.Q = np.diag([cfg.q_pos ** 2] * 3 + [cfg.q_vel ** 2] * 3 + [q_d] * 3)
         self._F = np.eye(9)
+        self._B = np.eye(9)
         self.initialized = False
         self.pos_noise = NoiseMonitor(cfg.sigma_pos, cfg.noise_tau_s)
         self.vel_noise = NoiseMonitor(cfg.sigma_vel, cfg.noise_tau_s)
@@ -43,7 +44,7 @@ class RelativeStateFilter:
         F = self._F
         F[:6, :6] = A
         F[:6, 6:] = B if self.cfg.disturbance else 0.0
-        self.kf.predict(u=np.concatenate([B @ u_G + c, np.zeros(3)]), B=np.eye(9), F=F)
+        self.kf.predict(u=np.concatenate([B @ u_G + c, np.zeros(3)]), B=self._B, F=F)
 
     def update(self, t: float, p_G_A, v_G_A) -> None:
         """Correct with a measurement taken at time t."""

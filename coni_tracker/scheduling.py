@@ -124,7 +124,7 @@ class GainScheduler:
                else cfg.fixed_eta)
         self.eta = eta if self.eta is None else (1.0 - cfg.alpha_f) * self.eta + cfg.alpha_f * eta
         blocks = self.target(self.eta)
-        beta = cfg.beta_min + (1.0 - cfg.beta_min) * float(np.clip(est.confidence, 0.0, 1.0))
+        beta = cfg.beta_min + (1.0 - cfg.beta_min) * min(max(float(est.confidence), 0.0), 1.0)
         self.weights = Weights(eta=self.eta, beta_comp=beta,
                                terminal=self.terminal(self.eta, blocks), **blocks)
         return self.weights
