@@ -14,9 +14,11 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-NODES = ('imu_preprocessor_node', 'ukf_node', 'mpc_node', 'sim_node')
-TOOLS = ('coni-tracker-demo', 'coni-tracker-analyze', 'coni-tracker-launch', 'composed_node')
-ROS_MODULES = ('coni_tracker.nodes', 'sim_bridge.sim_node', 'coni_tracker.tools.demo')
+NODES = ('imu_preprocessor_node', 'ukf_node', 'mpc_node', 'sim_node', 'mavlink_bridge_node')
+TOOLS = ('coni-tracker-demo', 'coni-tracker-analyze', 'coni-tracker-launch', 'composed_node',
+         'coni-tracker-thrust-cal')
+ROS_MODULES = ('coni_tracker.nodes', 'sim_bridge.sim_node', 'coni_tracker.tools.demo',
+               'coni_tracker.tools.recorder')
 """Entry points that need rclpy (the others, coni-tracker-analyze included, do not)."""
 
 
@@ -75,7 +77,7 @@ def test_package_xml_is_a_valid_ament_python_manifest():
     assert pkg.get_build_type() == 'ament_python'
     deps = {d.name for d in pkg.exec_depends}
     assert {'rclpy', 'sensor_msgs', 'geometry_msgs', 'nav_msgs', 'std_msgs', 'diagnostic_msgs',
-            'rosgraph_msgs'} <= deps
+            'rosgraph_msgs', 'std_srvs', 'python3-pymavlink-pip'} <= deps
 
 
 def _stub_launch_modules(monkeypatch, share: Path):
@@ -176,3 +178,22 @@ def test_colcon_build_installs_the_ros_package(tmp_path):
                                env=run_env, cwd=tmp_path, capture_output=True, text=True,
                                timeout=60)
         assert found.stdout.strip() == str(share / 'coni_tracker'), found.stderr
+
+
+def test_the_core_imports_no_ros():
+    """Every module outside the ROS entry points imports without rclpy (message packages are
+    used when present: the bag tools read messages, see conversions)."""
+    code = f'''
+import importlib, pkgutil, sys
+import coni_tracker, sim_bridge
+ros = {ROS_MODULES!r}
+for pkg in (coni_tracker, sim_bridge):
+    for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + '.'):
+        if not any(info.name.startswith(m) for m in ros):
+            importlib.import_module(info.name)
+bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_srvs'))
+assert not bad, bad
+'''
+    proc = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
