@@ -60,7 +60,8 @@ def test_data_files_and_packages(setup_kwargs):
         data['share/coni_tracker/config'])
     assert 'config/scenarios/high_dynamic.yaml' in data['share/coni_tracker/config/scenarios']
     assert set(data['share/coni_tracker/launch']) == {'launch/sim.launch.py',
-                                                      'launch/onboard.launch.py'}
+                                                      'launch/onboard.launch.py',
+                                                      'launch/px4.launch.py'}
     # every Python package of the source tree is installed (not only in editable mode)
     found = {str(p.parent.relative_to(ROOT)).replace('/', '.')
              for top in ('coni_tracker', 'sim_bridge') for p in (ROOT / top).rglob('__init__.py')}
@@ -103,18 +104,23 @@ def _stub_launch_modules(monkeypatch, share: Path):
     return made
 
 
-@pytest.mark.parametrize('name', ['sim.launch.py', 'onboard.launch.py'])
+@pytest.mark.parametrize('name', ['sim.launch.py', 'onboard.launch.py', 'px4.launch.py'])
 def test_launch_files_start_the_shipped_executables(monkeypatch, name, setup_kwargs):
     made = _stub_launch_modules(monkeypatch, ROOT)
     ns = runpy.run_path(str(ROOT / 'launch' / name))
     entities = ns['generate_launch_description']()
     scripts = {s.split('=')[0].strip() for s in setup_kwargs['entry_points']['console_scripts']}
     sections = set(yaml.safe_load((ROOT / 'config' / 'ros_params.yaml').read_text()))
+    bridge_sections = set(yaml.safe_load((ROOT / 'config' / 'mavlink_bridge.yaml').read_text()))
     nodes = made['nodes']
-    assert len(nodes) == (4 if name == 'sim.launch.py' else 3)
+    assert len(nodes) == (3 if name == 'onboard.launch.py' else 4)
     for kw in nodes:
         assert kw['package'] == 'coni_tracker'
         assert kw['executable'] in scripts
+        if kw['name'] == 'mavlink_bridge':
+            assert kw['name'] in bridge_sections
+            assert kw['parameters'][0] == ('config', 'bridge_params_file')
+            continue
         assert kw['name'] in sections             # its section of the params file
         assert kw['parameters'][0] == ('config', 'params_file')
     defaults = [e[2]['default_value'] for e in entities
@@ -159,7 +165,8 @@ def test_colcon_build_installs_the_ros_package(tmp_path):
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'coni_tracker').exists()
     for f in ('package.xml', 'config/ros_params.yaml', 'config/controller.yaml',
               'config/scenarios/high_dynamic.yaml', 'launch/sim.launch.py',
-              'launch/onboard.launch.py'):
+              'launch/onboard.launch.py', 'launch/px4.launch.py',
+              'config/mavlink_bridge.yaml'):
         assert (share / 'coni_tracker' / f).exists(), f
     # the installed executable runs from the installed package (ros2 run would start it so)
     site = next((prefix / 'lib').glob('python3*/site-packages'))

@@ -2,9 +2,11 @@
 
     coni-tracker-launch sim      [--params-file F] [--scenario S] [--mode lockstep|realtime]
     coni-tracker-launch onboard  [--params-file F]
+    coni-tracker-launch px4      [--params-file F] [--bridge-params-file B]
 
 `sim` is launch/sim.launch.py (simulator + the three nodes on simulated time), `onboard` is
-launch/onboard.launch.py (the three nodes on the system clock). Each node runs
+launch/onboard.launch.py (the three nodes on the system clock), `px4` is launch/px4.launch.py
+(the three nodes and mavlink_bridge_node, config/mavlink_bridge.yaml). Each node runs
 `python -m <module> --ros-args --params-file F ...`, inherits the environment (ROS_DOMAIN_ID,
 ROS_AUTOMATIC_DISCOVERY_RANGE) and the terminal. On Ctrl-C or SIGTERM every node gets SIGINT
 (what `ros2 launch` sends), then SIGTERM and SIGKILL if it has not exited after a timeout.
@@ -148,9 +150,11 @@ def launch_overrides(which: str, mode: str = 'lockstep', scenario: str | None = 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='coni-tracker-launch', description=__doc__.splitlines()[0])
-    p.add_argument('which', choices=('sim', 'onboard'), help='what to start')
+    p.add_argument('which', choices=('sim', 'onboard', 'px4'), help='what to start')
     p.add_argument('--params-file', type=Path, default=None,
                    help='ROS parameters (default: the package\'s config/ros_params.yaml)')
+    p.add_argument('--bridge-params-file', type=Path, default=None,
+                   help='px4: MAVLink bridge parameters (default: config/mavlink_bridge.yaml)')
     p.add_argument('--scenario', help='sim: scenario YAML or name (overrides the params file)')
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
                    help='sim: simulator mode (default lockstep)')
@@ -180,9 +184,12 @@ def main(argv=None) -> int:
             group.start(name, base)
         if args.which == 'sim':
             group.start('sim', base)
+        elif args.which == 'px4':
+            bridge = args.bridge_params_file or config_dir() / 'mavlink_bridge.yaml'
+            group.start('mavlink_bridge', ['--params-file', str(bridge)])
         while not stop['requested']:
             done = group.poll()
-            if 'sim' in done or (done and args.which == 'onboard'):
+            if 'sim' in done or (done and args.which != 'sim'):
                 break
             time.sleep(0.2)
     except KeyboardInterrupt:      # Ctrl-C: the terminal signalled the nodes as well
