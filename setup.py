@@ -59,6 +59,7 @@ setup(
             'coni-tracker-analyze = coni_tracker.tools.analyze:main',
             'coni-tracker-launch = coni_tracker.tools.launcher:main',
             'coni-tracker-thrust-cal = coni_tracker.tools.thrust_cal:main',
+            'coni-tracker-sitl = sim_bridge.sitl:main',
             # ROS 2 nodes (`ros2 run coni_tracker <name>`)
             'imu_preprocessor_node = coni_tracker.nodes.imu_preprocessor_node:main',
             'ukf_node = coni_tracker.nodes.ukf_node:main',

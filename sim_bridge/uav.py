@@ -110,6 +110,29 @@ class UavModel:
         x[6:10] = [x[6] / n, x[7] / n, x[8] / n, x[9] / n]
         self._x = x
 
+    def ground_contact(self, z_ground: float = 0.0) -> bool:
+        """Keep the UAV on or above the ground plane z = z_ground; call after each `step`.
+
+        At or below the plane it is put back on it and cannot move down (v_z >= 0). If the
+        thrust cannot lift it (T (R_W_A e_z)_z <= g) it rests: zero velocity and body rates,
+        level attitude with its yaw kept. Thrust state and command are untouched. Returns
+        whether it touches the ground. The model itself has no ground: only callers that
+        call this (the SITL stand-in) get one.
+        """
+        x = self._x
+        if x[2] > z_ground:
+            return False
+        x[2] = z_ground
+        qw, qx, qy, qz = x[6:10]
+        if x[13] * (1.0 - 2.0 * (qx * qx + qy * qy)) > GRAVITY:
+            x[5] = max(x[5], 0.0)             # lifting off: only upwards
+            return True
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        x[3:6] = [0.0, 0.0, 0.0]
+        x[6:10] = [math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)]
+        x[10:13] = [0.0, 0.0, 0.0]
+        return True
+
     def pose(self):
         """(p_W_A, v_W_A, q_W_A) as numpy arrays, the cheap part of `truth`."""
         x = self._x
