@@ -124,9 +124,8 @@ class LtvMpc:
         N, Nc = cfg.horizon, cfg.control_horizon
         self.N, self.Nc, self.nu = N, Nc, 3 * Nc
         self.stage_input = np.minimum(np.arange(N), Nc - 1)
-        # Gam's block pattern: input k < Nc-1 acts on x_{j+1} for k <= j (one 0/1 per column)
-        lower = np.arange(N)[:, None] >= np.arange(Nc - 1)[None, :]
-        self._lower = np.repeat(lower, 3, axis=1)[:, None, :].astype(float)
+        block = np.arange(3 * (Nc - 1)) // 3               # input of each free coordinate
+        self._block_lower = block[:, None] >= block[None, :]
         self.hold_count = np.bincount(self.stage_input, minlength=Nc).astype(float)
         self._hold_diag = np.repeat(self.hold_count, 3)
         self.tan_tilt = float(np.tan(vehicle.tilt_max))
@@ -180,25 +179,49 @@ class LtvMpc:
                 np.concatenate([hi.ravel(), self._tilt_hi]))
 
     def condense(self, x0, A, B, c, A_inv):
-        """x_{j+1} = Gam_j U + free_j for j = 0..N-1; returns Gam (N,6,nu), free (N,6).
+        """x_{j+1} = Psi_j (w_j + sum_{i<=j} Y_i u_{s(i)}) for j = 0..N-1, s(i) = min(i, Nc-1).
 
-        With Psi_j = A_j ... A_0, the effect of stage k on x_{j+1} is Psi_j Psi_k^-1 B_k, so
-        the sums over k become cumulative sums; the Psi_j are prefix products (a log2(N) scan),
-        everything is batched.
+        Psi_j = A_j ... A_0 (prefix products, a log2(N) scan), Y_i = Psi_i^-1 B_i and
+        w_j = x0 + sum_{i<=j} Psi_i^-1 c_i: the effect of stage i on x_{j+1} is Psi_j Psi_i^-1.
+        Returns Psi (N,6,6), Y (N,6,3), w (N,6); the free response is Psi_j w_j.
         """
-        N, Nc = self.N, self.Nc
         Psi = _prefix_products(A)
         Psi_inv = _prefix_products(A_inv, right=True)     # A_inv_0 ... A_inv_j = Psi_j^-1
-        Y = Psi_inv @ B                                   # (N,6,3)
-        Gam = np.empty((N, 6, 3 * Nc))
-        k = 3 * (Nc - 1)
-        Ycat = Y[:Nc - 1].transpose(1, 0, 2).reshape(6, k)      # [Y_0 ... Y_{Nc-2}]
-        np.multiply(Psi @ Ycat, self._lower, out=Gam[:, :, :k])
-        Gam[:Nc - 1, :, k:] = 0.0
-        Gam[Nc - 1:, :, k:] = Psi[Nc - 1:] @ np.cumsum(Y[Nc - 1:], axis=0)  # inputs held after Nc
-        free = (Psi @ (x0 + np.cumsum((Psi_inv @ c[:, :, None])[:, :, 0], axis=0))[:, :, None]
-                )[:, :, 0]
-        return Gam, free
+        Y = Psi_inv @ B
+        w = x0 + np.cumsum((Psi_inv @ c[:, :, None])[:, :, 0], axis=0)
+        return Psi, Y, w
+
+    def _cost(self, Psi, Y, err, q, P_term):
+        """H, f of sum_j e_j' W e_j over the horizon (W = diag(q), P_term at the last stage),
+        e_j = Gam_j U + err_j, without forming Gam_j (N,6,nu): H = sum_j Gam_j' W Gam_j and
+        f = sum_j Gam_j' W err_j, by blocks.
+
+        Gam_j's block of input k < h = Nc-1 is Psi_j Y_k (k <= j), of the held input
+        Psi_j C_j with C_j = sum_{h<=i<=j} Y_i (j >= h). With M_j = Psi_j' W Psi_j and its tail
+        sums T_m = sum_{j>=m} M_j:  H_kl = Y_k' T_max(k,l) Y_l,  H_kh = Y_k' sum_{j>=h} M_j C_j,
+        H_hh = sum_{j>=h} C_j' M_j C_j, and with g_j = Psi_j' W err_j: f_k = Y_k' sum_{j>=k} g_j,
+        f_h = sum_{j>=h} C_j' g_j.
+        """
+        h, nf = self.Nc - 1, 3 * (self.Nc - 1)
+        WPsi = q[None, :, None] * Psi
+        WPsi[-1] = P_term @ Psi[-1]
+        M = Psi.transpose(0, 2, 1) @ WPsi
+        g = (WPsi.transpose(0, 2, 1) @ err[:, :, None])[:, :, 0]
+        T = np.cumsum(M[::-1], axis=0)[::-1]
+        e = np.cumsum(g[::-1], axis=0)[::-1]
+        Yt = Y[:h].transpose(0, 2, 1)                      # (h,3,6): Y_k'
+        H = np.empty((self.nu, self.nu))
+        Hff = ((Yt @ T[:h]) @ Y[:h].transpose(1, 0, 2).reshape(6, nf)).reshape(nf, nf)
+        H[:nf, :nf] = np.where(self._block_lower, Hff, Hff.T)   # block (k, l): T_max(k,l)
+        C = np.cumsum(Y[h:], axis=0)
+        MC = M[h:] @ C
+        H[:nf, nf:] = (Yt @ MC.sum(axis=0)).reshape(nf, 3)
+        H[nf:, :nf] = H[:nf, nf:].T
+        H[nf:, nf:] = (C.transpose(0, 2, 1) @ MC).sum(axis=0)
+        f = np.empty(self.nu)
+        f[:nf] = (Yt @ e[:h, :, None]).ravel()
+        f[nf:] = (C.transpose(0, 2, 1) @ g[h:, :, None]).sum(axis=0)[:, 0]
+        return H, f
 
     def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
               ) -> MpcSolution:
@@ -208,15 +231,11 @@ class LtvMpc:
         p_ref = np.asarray(p_ref, dtype=float)
         A, B, c, A_inv = discretize(model, cfg.dt)
         self.stage0 = (A[0], B[0], c[0])
-        Gam, free = self.condense(x0, A, B, c, A_inv)
+        Psi, Y, w = self.condense(x0, A, B, c, A_inv)
         x_ref = np.concatenate([p_ref, np.zeros(3)])
-        err = free - x_ref
+        err = (Psi @ w[:, :, None])[:, :, 0] - x_ref
         q = np.concatenate([weights.q_pos, weights.q_vel])
-        P_term = weights.terminal
-        sq = np.sqrt(q)
-        Gw = (Gam[:-1] * sq[None, :, None]).reshape(-1, self.nu)
-        H = Gw.T @ Gw + Gam[-1].T @ P_term @ Gam[-1]
-        f = Gw.T @ (err[:-1] * sq).ravel() + Gam[-1].T @ (P_term @ err[-1])
+        H, f = self._cost(Psi, Y, err, q, weights.terminal)
         u_ref = model.equilibrium_input(p_ref)
         r = weights.r
         diag = H.ravel()[::self.nu + 1]                 # a view: H's diagonal
@@ -243,7 +262,8 @@ class LtvMpc:
             U = np.clip(base, lo[:self.nu], hi[:self.nu])
         self._u_prev = U.copy()
         Uc = U.reshape(self.Nc, 3)
-        x_pred = Gam @ U + free
+        Yu = (Y @ Uc[self.stage_input][:, :, None])[:, :, 0]
+        x_pred = (Psi @ (w + np.cumsum(Yu, axis=0))[:, :, None])[:, :, 0]
         return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(), x_pred=x_pred,
                            status=status, iterations=int(res.info.iter),
                            solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok)
