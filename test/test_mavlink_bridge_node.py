@@ -131,6 +131,11 @@ def test_setpoints_out_state_in(ctx):
         assert ros_support.spin_until(ex, lambda: cmds.extend(ap.read('COMMAND_LONG')) or cmds,
                                       5.0)
         assert cmds[0].command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+        # the setpoints stopped: the watchdog trips and says so (info, warn and error lines
+        # from the bridge all reach the node's logger)
+        assert ros_support.spin_until(ex, lambda: node.bridge.watchdog == 'stopped', 5.0)
+        node._log('error', 'test: an error line')
+        node._log('info', 'test: an info line')
         # hover_throttle is settable at run time, validated
         assert node.set_parameters([Parameter('hover_throttle', value=0.6)])[0].successful
         assert node.bridge.throttle(GRAVITY) == pytest.approx(0.6)

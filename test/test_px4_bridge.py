@@ -295,3 +295,15 @@ def test_signing_key_file_formats(tmp_path):
         mav.load_signing_key(tmp_path / 'empty')
     with pytest.raises(ValueError, match='missing'):
         mav.load_signing_key(tmp_path / 'missing')
+
+
+def test_a_flapping_stream_does_not_flood_the_log(rig_factory):
+    rig = rig_factory(setpoint_timeout=0.05)
+    rig.connect()
+    for _ in range(6):                             # 0.1 s on, 0.1 s off, six times
+        rig.stream(0.1)
+        for _ in range(10):
+            rig.spin()
+    assert rig.bridge.stats.watchdog_trips == 6
+    lines = [txt for _, txt in rig.logs if 'setpoint' in txt]
+    assert len(lines) == 1 and 'stopped forwarding' in lines[0]

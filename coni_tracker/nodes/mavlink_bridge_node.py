@@ -47,7 +47,7 @@ from coni_tracker.px4.config import BridgeConfig
 from coni_tracker.px4.mav import load_signing_key
 from coni_tracker.px4.thrust import ThrustModel
 
-POLL_PERIOD = 0.005
+POLL_PERIOD = 0.01
 """Wall-clock period of reading the link and running the bridge's periodic logic [s]."""
 RUNTIME_SETTABLE = ('hover_throttle',)
 COMMANDS = ('offboard', 'arm', 'disarm', 'land', 'hold')
@@ -112,8 +112,14 @@ class MavlinkBridgeNode(DiagnosedNode):
         return self._steady.now().nanoseconds * 1e-9
 
     def _log(self, level: str, text: str) -> None:
+        # one call site per severity: rclpy refuses to change a call site's severity
         log = self.get_logger()
-        {'info': log.info, 'warn': log.warning, 'error': log.error}[level](text)
+        if level == 'info':
+            log.info(text)
+        elif level == 'warn':
+            log.warning(text)
+        else:
+            log.error(text)
 
     # -- parameters --------------------------------------------------------------------------
     def _validate(self, params) -> SetParametersResult:

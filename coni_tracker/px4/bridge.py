@@ -36,7 +36,7 @@ ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE   # 128
 IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
 MAX_MESSAGES_PER_SPIN = 500
 HOVER_PARAM = 'MPC_THR_HOVER'
-ARM_MAGIC_FORCE = 21196
+WATCHDOG_LOG_PERIOD = 5.0   # s (node clock), least time between two watchdog log lines
 
 
 @dataclass
@@ -119,6 +119,8 @@ class Px4Bridge:
         self._stream_start: float | None = None
         self._last_valid: float | None = None
         self._descend_until = 0.0
+        self._watchdog_logged = -math.inf
+        self._watchdog_muted = 0
         self._last_stamp_ms = 0
         self._log('info', f'thrust model: {self.thrust_model.describe()} '
                           f'(hover throttle from {cfg.hover_throttle_source})')
@@ -148,7 +150,7 @@ class Px4Bridge:
         if self._stream_start is None or self.watchdog in ('stopped', 'descend'):
             self._stream_start = now
             if self.watchdog in ('stopped', 'descend'):
-                self._log('info', 'setpoints back: forwarding again')
+                self._log_watchdog(now, 'info', 'setpoints back: forwarding again')
         self._last_valid = now
         self.watchdog = 'ok'
         if self.link != 'up':
@@ -328,12 +330,14 @@ class Px4Bridge:
             if c.watchdog_action == 'descend':
                 self.watchdog = 'descend'
                 self._descend_until = now + c.descend_duration
-                self._log('warn', f'no valid setpoint for {c.setpoint_timeout:g} s: '
-                                  f'level descend for {c.descend_duration:g} s')
+                self._log_watchdog(now, 'warn', f'no valid setpoint for '
+                                   f'{c.setpoint_timeout:g} s: level descend for '
+                                   f'{c.descend_duration:g} s')
             else:
                 self.watchdog = 'stopped'
-                self._log('warn', f'no valid setpoint for {c.setpoint_timeout:g} s: stopped '
-                                  'forwarding (PX4 offboard-loss failsafe takes over)')
+                self._log_watchdog(now, 'warn', f'no valid setpoint for '
+                                   f'{c.setpoint_timeout:g} s: stopped forwarding (PX4 '
+                                   'offboard-loss failsafe takes over)')
         if self.watchdog == 'descend':
             if now >= self._descend_until:
                 self.watchdog = 'stopped'
@@ -342,6 +346,17 @@ class Px4Bridge:
                 self._send_rates(-1.0, self.thrust_model.hover_throttle
                                  * c.descend_throttle_factor, self._level_rates_FRD())
                 self.stats.descend_sent += 1
+
+    def _log_watchdog(self, now: float, level: str, text: str) -> None:
+        """Watchdog lines, at most one per WATCHDOG_LOG_PERIOD when the stream flaps."""
+        if now - self._watchdog_logged < WATCHDOG_LOG_PERIOD:
+            self._watchdog_muted += 1
+            return
+        if self._watchdog_muted:
+            text += f' ({self._watchdog_muted} similar lines muted, ' \
+                    f'{self.stats.watchdog_trips} trips in all)'
+        self._watchdog_logged, self._watchdog_muted = now, 0
+        self._log(level, text)
 
     def _level_rates_FRD(self) -> np.ndarray:
         """Body rates (FRD) that level the vehicle from its last reported attitude."""
