@@ -15,7 +15,10 @@ and adds `mavlink_bridge_node` (the bridge reads MPC_THR_HOVER, enters OFFBOARD 
 `--mavlink URL` flies a real autopilot (PX4 SITL: udpin:127.0.0.1:14540) in hybrid mode: the
 simulator runs only the UGV in real time and takes the UAV from the bridge's odometry. The UAV
 takes off to the reference while the UGV waits (`--takeoff-time`, prepended at rest), flies the
-scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm.
+scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm. The bridge runs on
+the wall clock there; `--realtime-factor F < 1` is only for a SITL slowed down by the same
+factor (coni-tracker-sitl --realtime-factor F): the bridge then streams 1.2 / F wall seconds
+before asking for OFFBOARD.
 """
 from __future__ import annotations
 
@@ -104,8 +107,13 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
         bridge = {'use_sim_time': True, 'auto_offboard': True, 'auto_arm': True}
         sim = params['sim']['ros__parameters']
         if args.mavlink:
-            bridge['url'] = args.mavlink
+            # the bridge on the wall clock: the simulator's clock starts only after the first
+            # /uav/mavlink/odom, which the bridge publishes per new LOCAL_POSITION_NED as its
+            # clock advances (on a /clock that never starts it would publish one, lost)
+            bridge.update(url=args.mavlink, use_sim_time=False)
             sim['uav_link'] = 'external'
+            if args.realtime_factor < 1.0:      # a slowed-down SITL: its > 1 s stream rule
+                bridge['offboard_stream_time'] = min(10.0, 1.2 / args.realtime_factor)
         else:
             port = free_udp_port()
             bridge.update(url=f'udpin:127.0.0.1:{port}', hover_throttle_source='autopilot')
@@ -255,7 +263,8 @@ def main(argv=None) -> int:
         if group.poll().get('sim') != 0:
             raise RuntimeError(f'the simulator failed:\n{group.tail("sim")}')
         if args.mavlink:
-            land_and_disarm(recorder, executor, args.land_timeout)
+            land_and_disarm(recorder, executor,     # a slowed SITL lands slower
+                            args.land_timeout / min(1.0, args.realtime_factor))
         end = time.monotonic() + 1.0           # in-flight messages and the last diagnostics
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
