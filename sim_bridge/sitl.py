@@ -18,8 +18,8 @@ origin (yaw 0, i.e. facing east = the scenario's world frame W), disarmed, in AU
 Time: `now` = simulated seconds since start = `realtime_factor` x wall seconds since start;
 telemetry `time_boot_ms` and every endpoint timer (offboard stream, loss, land detector) use
 it, HEARTBEAT the wall clock. The endpoint's command (setpoint in OFFBOARD, its own hold or
-land controller otherwise, zero thrust disarmed) is re-evaluated at `control_rate` and held
-between (PX4's rate loop runs at a few hundred Hz). docs/px4_endpoint.md lists how this differs
+land controller otherwise, zero thrust disarmed) is re-evaluated at `control_rate` and at the
+first step after a new setpoint, and held between (PX4's rate loop runs at a few hundred Hz). docs/px4_endpoint.md lists how this differs
 from PX4 SITL.
 """
 from __future__ import annotations
@@ -69,17 +69,18 @@ class Sitl:
     def advance(self, now: float, wall: float | None = None) -> None:
         """Read the link, integrate from `t` up to `now` [s], then send telemetry when due."""
         ep = self.endpoint
-        ep.poll(now, wall)
+        fresh = bool(ep.poll(now, wall))        # a new setpoint is flown from the next step
         if now - self.t > MAX_LAG:
             self.skipped += 1
             self._log(f'{now:8.3f} s: {now - self.t:.2f} s behind the clock, skipping ahead')
             self.t = now - self.h
         uav = self.uav
         while self.t + self.h <= now + 1e-9:
-            if self.steps % self.control_every == 0:
+            if fresh or self.steps % self.control_every == 0:
                 cmd = ep.command(self.t, uav.truth())
                 uav.set_command(cmd.thrust, cmd.rates_A)
                 self._report()
+                fresh = False
             uav.step(self.h)
             uav.ground_contact(0.0)
             self.steps += 1
