@@ -19,8 +19,8 @@ Time: `now` = simulated seconds since start = `realtime_factor` x wall seconds s
 telemetry `time_boot_ms` and every endpoint timer (offboard stream, loss, land detector) use
 it, HEARTBEAT the wall clock. The endpoint's command (setpoint in OFFBOARD, its own hold or
 land controller otherwise, zero thrust disarmed) is re-evaluated at `control_rate` and at the
-first step after a new setpoint, and held between (PX4's rate loop runs at a few hundred Hz). docs/px4_endpoint.md lists how this differs
-from PX4 SITL.
+first step after a new setpoint, and held between (PX4's rate loop runs at a few hundred Hz).
+docs/px4_endpoint.md lists how this differs from PX4 SITL.
 """
 from __future__ import annotations
 
