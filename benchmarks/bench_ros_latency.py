@@ -6,9 +6,15 @@ Starts imu_preprocessor_node, ukf_node, mpc_node and sim_node (mode realtime, 20
 100 Hz control) as separate processes over Fast DDS (localhost, random domain), plus a probe
 node in this process that subscribes /ugv/imu and /uav/cmd/rate_thrust. For each control tick
 t_k the latency is (arrival of the setpoint stamped t_k) - (arrival of the IMU sample stamped
-t_k), both at the probe, so no clocks are compared across processes: it is the time from the
-sample leaving the simulator to the setpoint leaving the MPC (IMU -> preprocessor -> UKF ->
-MPC, three DDS hops and the three computations).
+t_k), both at the probe (the middleware's reception time, so the probe's own executor does
+not count), so no clocks are compared across processes: it is the time from the sample
+leaving the simulator to the setpoint reaching a subscriber (IMU -> preprocessor -> UKF ->
+MPC -> probe, four DDS hops and the three computations). The report also gives the same
+difference of the writers' source times (simulator -> MPC publish, one host clock).
+
+CPU: user + system time of each node process (from /proc) over the simulated run, per
+simulated second (less load-dependent than the latency). `--executor events|single` sets
+CONI_TRACKER_EXECUTOR for the nodes (`coni_tracker.nodes.base.run`).
 
 Period jitter: the spread of the intervals between successive setpoints (nominal 10 ms). A
 period is on time when its setpoint arrives within one control period of its IMU sample and no
@@ -41,11 +47,16 @@ def main() -> int:
                    help='simulated seconds per wall second (below 1: CPU headroom)')
     p.add_argument('--composed', action='store_true',
                    help='the three nodes in one process (composed_node --no-sim)')
+    p.add_argument('--executor', choices=('events', 'single'), default=None,
+                   help='the nodes\' executor (default: CONI_TRACKER_EXECUTOR or the nodes\' '
+                        'default)')
     args = p.parse_args()
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     domain = random.randint(1, 101)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
+    if args.executor:
+        os.environ['CONI_TRACKER_EXECUTOR'] = args.executor
     import rclpy
     from geometry_msgs.msg import TwistStamped
     from rclpy.executors import SingleThreadedExecutor
@@ -77,15 +88,17 @@ def main() -> int:
 
     rclpy.init(domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     probe = Node('latency_probe')
-    imu_rx: dict[int, float] = {}
-    sp_rx: dict[int, float] = {}
-    probe.create_subscription(Imu, interface.UGV_IMU,
-                              lambda m: imu_rx.setdefault(stamp_ns(m.header.stamp),
-                                                          time.perf_counter()),
-                              interface.SENSOR_QOS)
-    probe.create_subscription(TwistStamped, interface.SETPOINT,
-                              lambda m: sp_rx.setdefault(stamp_ns(m.header.stamp),
-                                                         time.perf_counter()),
+    # {stamp ns: (reception, source) wall ns}, from the middleware's message info
+    imu_rx: dict[int, tuple[int, int]] = {}
+    sp_rx: dict[int, tuple[int, int]] = {}
+
+    def recorder(into):
+        def on_message(msg, info):
+            into.setdefault(stamp_ns(msg.header.stamp),
+                            (info['received_timestamp'], info['source_timestamp']))
+        return on_message
+    probe.create_subscription(Imu, interface.UGV_IMU, recorder(imu_rx), interface.SENSOR_QOS)
+    probe.create_subscription(TwistStamped, interface.SETPOINT, recorder(sp_rx),
                               interface.COMMAND_QOS)
     executor = SingleThreadedExecutor()
     executor.add_node(probe)
@@ -98,9 +111,16 @@ def main() -> int:
             for name in ONBOARD:
                 group.start(name, ros_args)
         group.start('sim', ros_args)
+        nodes = [n for n in group.procs if n != 'sim'] + ['sim']
         deadline = time.monotonic() + args.duration + 120.0
+        cpu0 = cpu1 = None      # CPU seconds per process at the first and the latest setpoint
+        n_sp = 0
         while group.alive('sim') and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+            if len(sp_rx) != n_sp:
+                n_sp = len(sp_rx)
+                cpu = {n: cpu_seconds(group.procs[n].popen.pid) for n in nodes}
+                cpu0, cpu1 = cpu0 or (cpu, max(sp_rx)), (cpu, max(sp_rx))
     finally:
         codes = group.stop()
         executor.shutdown()
@@ -112,21 +132,28 @@ def main() -> int:
     if len(ticks) < 10:
         print(f'too few setpoints ({len(sp_rx)}); logs in {tmp / "logs"}', file=sys.stderr)
         return 1
-    lat = np.array([sp_rx[k] - imu_rx[k] for k in ticks if k in imu_rx]) * 1e3
+    both = [k for k in ticks if k in imu_rx]
+    lat = np.array([sp_rx[k][0] - imu_rx[k][0] for k in both]) * 1e-6
+    lat_src = np.array([sp_rx[k][1] - imu_rx[k][1] for k in both]) * 1e-6
     expected = range(ticks[0], ticks[-1] + dt_ns, dt_ns)
-    rx = np.array([sp_rx[k] for k in ticks])
-    periods = np.diff(rx) * 1e3                              # wall ms between setpoints
+    rx = np.array([sp_rx[k][0] for k in ticks])
+    periods = np.diff(rx) * 1e-6                             # wall ms between setpoints
     wall_period_ms = dt_ns / 1e6 / args.realtime_factor      # nominal
     on_time = sum(1 for k in expected if k in sp_rx and k in imu_rx
-                  and (sp_rx[k] - imu_rx[k]) * 1e3 <= wall_period_ms) / len(expected)
+                  and (sp_rx[k][0] - imu_rx[k][0]) * 1e-6 <= wall_period_ms) / len(expected)
+    sim_s = (cpu1[1] - cpu0[1]) * 1e-9
+    cpu = {n: (cpu1[0][n] - cpu0[0][n]) / sim_s for n in nodes} if sim_s > 0 else {}
     report = {
         'samples': len(lat), 'ticks_expected': len(expected),
         'median_ms': float(np.median(lat)), 'p90_ms': float(np.percentile(lat, 90)),
         'p99_ms': float(np.percentile(lat, 99)), 'max_ms': float(np.max(lat)),
+        'source_median_ms': float(np.median(lat_src)),
+        'source_p99_ms': float(np.percentile(lat_src, 99)),
         'period_mean_ms': float(np.mean(periods)), 'period_std_ms': float(np.std(periods)),
         'period_p1_p99_ms': [float(np.percentile(periods, 1)), float(np.percentile(periods, 99))],
         'on_time': on_time, 'realtime_factor': args.realtime_factor,
-        'composed': args.composed,
+        'composed': args.composed, 'executor': os.environ.get('CONI_TRACKER_EXECUTOR', ''),
+        'cpu_per_sim_s': cpu, 'cpu_total_per_sim_s': sum(cpu.values()),
         'node_exit_codes': codes, 'cpus': os.cpu_count(),
         'load_avg_1min': os.getloadavg()[0],
     }
@@ -139,10 +166,24 @@ def main() -> int:
           f'{report["period_std_ms"]:.2f} ms, p1..p99 {report["period_p1_p99_ms"][0]:.2f}..'
           f'{report["period_p1_p99_ms"][1]:.2f} ms; on time {100 * on_time:.1f} % '
           f'(target >= {100 * TARGETS["on_time"]:.0f} %)')
+    print(f'writer to writer (simulator IMU -> MPC setpoint): median '
+          f'{report["source_median_ms"]:.2f} ms, p99 {report["source_p99_ms"]:.2f} ms')
+    print('CPU seconds per simulated second: '
+          + ', '.join(f'{n} {c:.2f}' for n, c in cpu.items())
+          + f' (total {report["cpu_total_per_sim_s"]:.2f})')
     print(f'machine: {os.cpu_count()} CPUs, load average {report["load_avg_1min"]:.2f}; '
           f'node logs in {tmp / "logs"}')
     print(json.dumps(report))
     return 0
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] of a process so far (/proc/PID/stat; 0 once it is gone)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 if __name__ == '__main__':

@@ -11,6 +11,7 @@ is validated the same way, and refused with a reason that names the parameter.
 from __future__ import annotations
 
 import dataclasses
+import os
 import signal
 import statistics
 import time
@@ -29,6 +30,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 from coni_tracker.config import ControllerConfig, load_controller_config
 from coni_tracker.nodes import interface
@@ -360,18 +362,45 @@ class DiagnosedNode(Node):
 
 
 # -- entry points ------------------------------------------------------------------------------
-def run(node_factory, args=None, name: str | None = None) -> int:
+EXECUTORS = ('events', 'single')
+EXECUTOR_ENV = 'CONI_TRACKER_EXECUTOR'
+DEFAULT_EXECUTOR = 'single'
+
+
+def make_executor(kind: str | None = None, context=None):
+    """The executor `kind` (default: $CONI_TRACKER_EXECUTOR, else DEFAULT_EXECUTOR).
+
+    events: rclpy's EventsExecutor (rclpy.experimental; callbacks dispatched from middleware
+    events, far less Python per message); single: rclpy's SingleThreadedExecutor.
+    """
+    kind = kind or os.environ.get(EXECUTOR_ENV) or DEFAULT_EXECUTOR
+    if kind not in EXECUTORS:
+        raise StartupError(f'{EXECUTOR_ENV}={kind!r}: expected one of {list(EXECUTORS)}')
+    if kind == 'events':
+        from rclpy.experimental.events_executor import EventsExecutor
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def run(node_factory, args=None, name: str | None = None, executor: str | None = None) -> int:
     """The console-script body: init, build the node(s), spin, clean shutdown on SIGINT/SIGTERM.
 
-    `node_factory()` returns one node or a list of them (one executor for all). When the last
-    node has a `finished` future (the simulator) the executor spins until it completes.
-    Start-up errors (bad parameter, bad config) are logged as FATAL without a traceback under
-    `name` (default: the factory's NODE_NAME); exit code 2.
+    `node_factory()` returns one node or a list of them (one executor for all, of kind
+    `executor`, see `make_executor`). When the last node has a `finished` future (the
+    simulator) the executor spins until it completes. Start-up errors (bad parameter, bad
+    config) are logged as FATAL without a traceback under `name` (default: the factory's
+    NODE_NAME); exit code 2.
     """
     from coni_tracker.runtime import limit_blas_threads
+    logger = name or getattr(node_factory, 'NODE_NAME', 'coni_tracker')
     rclpy.init(args=args)
     limit_blas_threads()
-    executor = SingleThreadedExecutor()
+    try:
+        executor = make_executor(executor)
+    except StartupError as exc:
+        rclpy.logging.get_logger(logger).fatal(str(exc))
+        rclpy.try_shutdown()
+        return 2
     nodes = []
     code = 0
     try:
@@ -379,15 +408,10 @@ def run(node_factory, args=None, name: str | None = None) -> int:
         nodes = list(built) if isinstance(built, (list, tuple)) else [built]
         for node in nodes:
             executor.add_node(node)
-        finished = getattr(nodes[-1], 'finished', None)
-        if finished is not None:
-            executor.spin_until_future_complete(finished)
-        else:
-            executor.spin()
+        spin(executor, getattr(nodes[-1], 'finished', None))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (StartupError, ParameterException) as exc:
-        logger = name or getattr(node_factory, 'NODE_NAME', 'coni_tracker')
         rclpy.logging.get_logger(logger).fatal(str(exc))
         code = 2
     except Exception:
@@ -401,6 +425,23 @@ def run(node_factory, args=None, name: str | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+SPIN_SLICE = 0.25
+"""Wall seconds per spin call of `spin` (how soon a shutdown is noticed at the latest)."""
+
+
+def spin(executor, future=None) -> None:
+    """Spin until `future` completes (None: until shutdown), in slices of SPIN_SLICE.
+
+    The slices matter for the EventsExecutor of rclpy 7.1: its `spin()` and an unbounded
+    `spin_until_future_complete` neither return on SIGINT/SIGTERM nor sleep while idle.
+    """
+    future = future if future is not None else Future()
+    while not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=SPIN_SLICE)
+        if not executor.context.ok():
+            raise ExternalShutdownException()
 
 
 def ignore_signals() -> None:
