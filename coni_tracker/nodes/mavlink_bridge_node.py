@@ -100,7 +100,7 @@ class MavlinkBridgeNode(DiagnosedNode):
         self.command_services = [self.create_service(Trigger, f'{interface.MAVLINK_NS}/{name}',
                                              self._service(name)) for name in COMMANDS]
         self._published_state = None
-        self._odom_t = None
+        self._odom_count = 0
         self._latency: list[float] = []
         self.timer = self.create_timer(POLL_PERIOD, self._on_poll, clock=self._steady)
         self.get_logger().info(f'MAVLink bridge on {self.cfg.url} -> system '
@@ -165,9 +165,8 @@ class MavlinkBridgeNode(DiagnosedNode):
             self._published_state = state
             self.pub_mode.publish(String(data=v.mode))
             self.pub_armed.publish(Bool(data=v.armed))
-        if v.position_t is not None and v.position_t != self._odom_t and \
-                v.q_NED_FRD is not None:
-            self._odom_t = v.position_t
+        if v.positions != self._odom_count and v.q_NED_FRD is not None:
+            self._odom_count = v.positions          # one Odometry per LOCAL_POSITION_NED
             self.pub_odom.publish(world_odom(
                 v.position_t, ned_to_enu(v.p_NED), ned_to_enu(v.v_NED),
                 attitude_frd_ned_to_flu_enu(v.q_NED_FRD), frd_to_flu(v.rates_FRD),

@@ -53,6 +53,7 @@ class VehicleState:
     p_NED: np.ndarray | None = None
     v_NED: np.ndarray | None = None
     position_t: float | None = None
+    positions: int = 0                    # LOCAL_POSITION_NED messages taken
 
     @property
     def offboard(self) -> bool:
@@ -260,6 +261,7 @@ class Px4Bridge:
             return
         v = self.vehicle
         v.p_NED, v.v_NED, v.position_t = p, vel, now
+        v.positions += 1
 
     def _on_ack(self, now: float, wall: float, m) -> None:
         p = self.pending

@@ -15,10 +15,9 @@ and adds `mavlink_bridge_node` (the bridge reads MPC_THR_HOVER, enters OFFBOARD 
 `--mavlink URL` flies a real autopilot (PX4 SITL: udpin:127.0.0.1:14540) in hybrid mode: the
 simulator runs only the UGV in real time and takes the UAV from the bridge's odometry. The UAV
 takes off to the reference while the UGV waits (`--takeoff-time`, prepended at rest), flies the
-scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm. The bridge runs on
-the wall clock there; `--realtime-factor F < 1` is only for a SITL slowed down by the same
-factor (coni-tracker-sitl --realtime-factor F): the bridge then streams 1.2 / F wall seconds
-before asking for OFFBOARD.
+scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm. `--realtime-factor
+F < 1` is only for a SITL slowed down by the same factor (coni-tracker-sitl --realtime-factor
+F); the bridge's stream rule runs on the simulated clock, as the stand-in's does.
 """
 from __future__ import annotations
 
@@ -107,13 +106,8 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
         bridge = {'use_sim_time': True, 'auto_offboard': True, 'auto_arm': True}
         sim = params['sim']['ros__parameters']
         if args.mavlink:
-            # the bridge on the wall clock: the simulator's clock starts only after the first
-            # /uav/mavlink/odom, which the bridge publishes per new LOCAL_POSITION_NED as its
-            # clock advances (on a /clock that never starts it would publish one, lost)
-            bridge.update(url=args.mavlink, use_sim_time=False)
+            bridge['url'] = args.mavlink
             sim['uav_link'] = 'external'
-            if args.realtime_factor < 1.0:      # a slowed-down SITL: its > 1 s stream rule
-                bridge['offboard_stream_time'] = min(10.0, 1.2 / args.realtime_factor)
         else:
             port = free_udp_port()
             bridge.update(url=f'udpin:127.0.0.1:{port}', hover_throttle_source='autopilot')
