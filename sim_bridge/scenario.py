@@ -72,6 +72,9 @@ class ImuConfig:
 class RelativeSensorConfig:
     """Relative-state measurement of the UAV in G (section 2.7)."""
     rate: float = param(100.0, 1.0, 1000.0, 'Hz', 'sample rate')
+    latency: float = param(0.0, 0.0, 1.0, 's',
+                           'delivery delay: a sample of the state at its stamp t is delivered '
+                           'at t + latency (the stamp stays t)')
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,9 @@ class UavConfig:
     thrust_max: float = param(25.0, 1.0, 200.0, 'm/s^2', 'actuator saturation, upper')
     rate_max: float = param(8.0, 0.1, 50.0, 'rad/s', 'per-axis body-rate saturation')
     physics_rate: float = param(1000.0, 500.0, 20000.0, 'Hz', 'RK4 step rate')
+    command_latency: float = param(0.0, 0.0, 1.0, 's',
+                                   'actuation delay: a setpoint given at t takes effect at '
+                                   't + command_latency (the previous one holds until then)')
 
     def validate(self):
         if self.thrust_min >= self.thrust_max:

@@ -10,10 +10,17 @@ Sampling: sensor k of rate f is sampled at exactly t = k / f; every sample time 
 once, by the `advance` call whose interval (t, t + duration] contains it (the first call also
 covers t = 0). The UAV is integrated with RK4 at `uav.physics_rate`, with the steps cut at the
 relative-state sample times so each measurement is of the state at its stamp.
+
+Latency (both 0 by default), modelled in world truth: a relative sample of the state at its
+stamp t is delivered at t + `relative.latency` (stamped t), and a setpoint given at t (the
+start of its `advance` call) takes effect at t + `uav.command_latency`; the integrator stops
+at that instant, and the previous command holds until then. `advance` returns messages in
+delivery order.
 """
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,6 +111,10 @@ class Simulator:
         self._dt = 1.0 / scenario.uav.physics_rate
         self._next_imu = 0
         self._next_rel = 0
+        self._rel_latency = scenario.relative.latency
+        self._cmd_latency = scenario.uav.command_latency
+        self._rel_queue: deque[RelativeState] = deque()   # sampled, not yet delivered
+        self._cmd_queue: deque[tuple[float, Setpoint]] = deque()  # (time it acts, setpoint)
 
     @property
     def t(self) -> float:
@@ -114,13 +125,18 @@ class Simulator:
                 ) -> list[ImuSample | RelativeState]:
         """Hold `setpoint` (None: keep the previous one) for `duration` s; return the messages.
 
-        The messages are all sensor samples with stamps in (t, t + duration] (the first call
-        also [0]), sorted by time (IMU first at equal stamps); setpoint.t is not used.
+        The messages are all sensor samples delivered in (t, t + duration] (the first call
+        also [0]), sorted by delivery time (IMU first at equal times); a relative sample is
+        delivered `relative.latency` after its stamp. The setpoint acts from t +
+        `uav.command_latency`; setpoint.t is not used.
         """
         if duration < 0.0 or not math.isfinite(duration):
             raise ValueError(f'duration must be finite and >= 0, got {duration}')
         if setpoint is not None:
-            self.uav.set_command(setpoint.thrust, np.asarray(setpoint.rates_A, dtype=float))
+            if self._cmd_latency > 0.0:
+                self._cmd_queue.append((self._t + self._cmd_latency, setpoint))
+            else:
+                self._apply(setpoint)
         t_end = self._t + duration
         imu_rate, rel_rate = self.scenario.imu.rate, self.scenario.relative.rate
 
@@ -134,25 +150,41 @@ class Simulator:
         n_imu = len(imu_times)
         kin = self.ugv.kinematics(np.concatenate([imu_times, rel_times]))
         imu_msgs = self.imu.sample(_take(kin, slice(0, n_imu))) if n_imu else []
-        rel_msgs = []
+        queue = self._rel_queue
         for j, t_k in enumerate(rel_times):
             t_k = float(t_k)
             self._integrate_to(min(t_k, t_end))
             p, v, q, _ = self._relative_truth(t_k, _take(kin, n_imu + j))
-            rel_msgs.append(self.relative_sensor.measure(t_k, p, v, q))
+            queue.append(self.relative_sensor.measure(t_k, p, v, q))
         self._integrate_to(t_end)
         self._t = t_end
+        lat = self._rel_latency
+        rel_msgs = []
+        while queue and queue[0].t + lat <= t_end + _T_EPS:
+            rel_msgs.append(queue.popleft())
 
         if not rel_msgs:
             return imu_msgs
         if not imu_msgs:
             return rel_msgs
         merged = [(m.t, 0, i) for i, m in enumerate(imu_msgs)]
-        merged += [(m.t, 1, i) for i, m in enumerate(rel_msgs)]
+        merged += [(m.t + lat, 1, i) for i, m in enumerate(rel_msgs)]
         merged.sort()
         return [(imu_msgs, rel_msgs)[kind][i] for _, kind, i in merged]
 
+    def _apply(self, setpoint: Setpoint) -> None:
+        self.uav.set_command(setpoint.thrust, np.asarray(setpoint.rates_A, dtype=float))
+
     def _integrate_to(self, t_target: float) -> None:
+        """Integrate to t_target, switching to each delayed command at the time it acts."""
+        cmds = self._cmd_queue
+        while cmds and cmds[0][0] <= t_target + _T_EPS:
+            t_act, setpoint = cmds.popleft()
+            self._integrate_uav_to(t_act)
+            self._apply(setpoint)
+        self._integrate_uav_to(t_target)
+
+    def _integrate_uav_to(self, t_target: float) -> None:
         while t_target - self._t > _T_EPS:
             h = t_target - self._t
             if h > self._dt * (1.0 + 1e-6):

@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from coni_tracker import dynamics
 from coni_tracker.frames import G_W, GRAVITY, quat_multiply, quat_to_rot, rot_to_quat, vee
+from coni_tracker.params import replace
 from coni_tracker.types import ImuSample, RelativeState, Setpoint
 from sim_bridge import fastmath
 from sim_bridge.scenario import (
@@ -490,3 +491,58 @@ def test_twenty_second_scenario_runs_fast_at_1_khz_physics():
     wall = time.perf_counter() - t0
     assert n == 20 * 200 + 1 + 20 * 100 + 1
     assert wall < 10.0, f'20 s scenario took {wall:.2f} s of wall time'
+
+
+# -- latency ---------------------------------------------------------------------------------
+
+def test_delayed_relative_sample_is_the_undelayed_truth_latency_earlier():
+    """relative.latency = 30 ms: the sample delivered at t is the state at t - 30 ms (stamped
+    so), equal to an undelayed run's sample and truth there; nothing else changes."""
+    sc = load_scenario('high_dynamic', {'noise.scale': 0.0})
+    late = Simulator(replace(sc, **{'relative.latency': 0.03}))
+    now = Simulator(sc)
+    first_late, first_now = late.advance(None, 0.0), now.advance(None, 0.0)
+    assert not _relative(first_late) and len(first_late) == len(first_now) - 1
+    rng = np.random.default_rng(3)
+    truth_at = {0: (_relative(first_now)[0], now.truth())}
+    delivered = []
+    for _ in range(60):
+        sp = Setpoint(0.0, 9.81 + rng.uniform(-2, 2), rng.uniform(-1, 1, 3))
+        msgs = _relative(late.advance(sp, 0.01))
+        delivered += [(late.t, m) for m in msgs]
+        for m in _relative(now.advance(sp, 0.01)):
+            truth_at[round(m.t * 100)] = (m, now.truth())
+    assert len(delivered) == 60 - 2           # the first three samples wait 30 ms
+    for t_deliver, m in delivered:
+        assert m.t == pytest.approx(t_deliver - 0.03, abs=1e-9)
+        ref, tr = truth_at[round(m.t * 100)]
+        assert ref.t == m.t
+        np.testing.assert_allclose(m.p_G_A, tr.p_G_A, atol=1e-12)
+        np.testing.assert_allclose(m.v_G_A, tr.v_G_A, atol=1e-12)
+        np.testing.assert_allclose(m.q_G_A, ref.q_G_A, atol=1e-12)
+    # the delivered state is visibly older than the truth at delivery
+    m = delivered[-1][1]
+    assert np.linalg.norm(m.p_G_A - late.truth().p_G_A) > 1e-3
+
+
+def test_delayed_command_acts_command_latency_after_it_is_given():
+    """uav.command_latency = 20 ms is the same flight as sending each setpoint 20 ms later."""
+    sc = load_scenario('high_dynamic', {'noise.scale': 0.0})
+    s1 = Setpoint(0.0, 12.0, np.array([0.8, -0.5, 0.3]))
+    s2 = Setpoint(0.0, 7.0, np.array([-1.0, 0.6, 0.0]))
+    late = Simulator(replace(sc, **{'uav.command_latency': 0.02}))
+    late.advance(s1, 0.1)
+    late.advance(s2, 0.2)
+    shifted = Simulator(sc)
+    shifted.advance(None, 0.02)                 # the initial trim command holds
+    shifted.advance(s1, 0.1)
+    shifted.advance(s2, 0.18)
+    prompt = Simulator(sc)
+    prompt.advance(s1, 0.1)
+    prompt.advance(s2, 0.2)
+    a, b, c = late.truth().uav, shifted.truth().uav, prompt.truth().uav
+    np.testing.assert_allclose(a.p_W_A, b.p_W_A, atol=1e-9)
+    np.testing.assert_allclose(a.q_W_A, b.q_W_A, atol=1e-9)
+    np.testing.assert_allclose(a.omega_A, b.omega_A, atol=1e-9)
+    assert a.thrust == pytest.approx(b.thrust, abs=1e-9)
+    assert np.linalg.norm(a.q_W_A - c.q_W_A) > 1e-3   # the delay shows
