@@ -20,7 +20,6 @@ from geometry_msgs.msg import (
     TwistWithCovarianceStamped,
 )
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -28,6 +27,7 @@ from std_msgs.msg import String
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.nodes import interface
+from coni_tracker.nodes.base import make_executor
 from coni_tracker.nodes.composed import build
 from coni_tracker.tools.analyze import TOPICS, analyze
 from sim_bridge.closed_loop import run_closed_loop
@@ -69,12 +69,14 @@ def ros_run():
             'sim': [Parameter('scenario', value=SCENARIO), Parameter('duration', value=DURATION),
                     Parameter('start_delay', value=0.5)]})
         nodes.append(collector(ctx, msgs))
-        executor = SingleThreadedExecutor(context=ctx)
+        executor = make_executor(context=ctx)      # the nodes' default (run())
         for node in nodes:
             executor.add_node(node)
         sim = nodes[3]
         wall0 = time.monotonic()
-        executor.spin_until_future_complete(sim.finished, timeout_sec=240)
+        deadline = wall0 + 240.0
+        while not sim.finished.done() and time.monotonic() < deadline:
+            executor.spin_until_future_complete(sim.finished, timeout_sec=0.25)
         wall = time.monotonic() - wall0
         assert sim.finished.done(), f'simulation did not finish (t = {sim.sim.t:.2f} s)'
         counters = {'lockstep_timeouts': sim.lockstep_timeouts, 'mpc_late': nodes[2].late,

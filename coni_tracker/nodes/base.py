@@ -364,7 +364,7 @@ class DiagnosedNode(Node):
 # -- entry points ------------------------------------------------------------------------------
 EXECUTORS = ('events', 'single')
 EXECUTOR_ENV = 'CONI_TRACKER_EXECUTOR'
-DEFAULT_EXECUTOR = 'single'
+DEFAULT_EXECUTOR = 'events'
 
 
 def make_executor(kind: str | None = None, context=None):
