@@ -15,6 +15,7 @@ from coni_tracker.preprocessing import ImuPreprocessor
 from coni_tracker.types import (
     ImuSample,
     PlatformEstimate,
+    PlatformMeasurement,
     RelativeState,
     Setpoint,
 )
@@ -130,6 +131,42 @@ def test_unusable_quaternion_gives_a_state_the_controller_refuses():
     ctrl = CgsMpcController(ControllerConfig(), [0.0, 0.0, 1.5])
     assert not ctrl.set_relative_state(back)
     assert ctrl.rejected == 1
+
+
+def test_a_reused_output_message_equals_a_fresh_one():
+    """The writers' `out` (a node's reused message) is overwritten completely."""
+    from rclpy.serialization import serialize_message
+
+    def ests():
+        for t in (1.0, 1.01):
+            yield PlatformEstimate(t=t, omega_G=RNG.standard_normal(3),
+                                   alpha_G=RNG.standard_normal(3),
+                                   a_app_G=RNG.standard_normal(3), P=random_spd(9))
+    out = None
+    for est in ests():
+        out = cv.estimate_to_msgs(est, 'ugv', out)
+        fresh = cv.estimate_to_msgs(est, 'ugv')
+        assert [serialize_message(m) for m in out] == [serialize_message(m) for m in fresh]
+    out = None
+    for t in (1.0, 1.005):
+        meas = PlatformMeasurement(t=t, omega_G=RNG.standard_normal(3),
+                                   alpha_G=RNG.standard_normal(3),
+                                   a_app_G=RNG.standard_normal(3), f_imu_G=np.zeros(3))
+        out = cv.measurement_to_msgs(meas, 'ugv', out)
+        fresh = cv.measurement_to_msgs(meas, 'ugv')
+        assert [serialize_message(m) for m in out] == [serialize_message(m) for m in fresh]
+    out = None
+    for t in (2.0, 2.01):
+        sp = Setpoint(t=t, thrust=float(RNG.uniform(5, 12)), rates_A=RNG.standard_normal(3))
+        out = cv.setpoint_to_msg(sp, 'uav', out)
+        assert serialize_message(out) == serialize_message(cv.setpoint_to_msg(sp, 'uav'))
+
+
+def test_finite_takes_floats_and_arrays():
+    assert cv.finite(1.0, np.ones(3), np.eye(3), 2)
+    assert not cv.finite(float('nan'), np.ones(3))
+    assert not cv.finite(1.0, np.array([0.0, np.inf]))
+    assert not cv.finite(np.float64('nan'))
 
 
 def test_setpoint_encoding_on_rate_thrust():

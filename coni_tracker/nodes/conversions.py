@@ -12,6 +12,9 @@ Conventions:
 Readers (`*_from_*`) only read attributes, so they also work on messages deserialised by
 `rosbags` (coni-tracker-analyze runs without ROS). Writers need the ROS message packages.
 Readers never filter: a non-finite value is passed on as NaN for the core to refuse and count.
+The writers on a node's per-sample path take `out`, message(s) of the right type that they
+overwrite completely (a node reuses one per publisher: publish() serialises at once, and a
+new message costs about as much as publishing it).
 """
 from __future__ import annotations
 
@@ -87,8 +90,14 @@ def set_quat(q, a) -> None:
 
 
 def finite(*arrays) -> bool:
-    """True if every value of every argument is finite."""
-    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+    """True if every value of every argument (floats or arrays) is finite."""
+    for a in arrays:
+        if isinstance(a, float):
+            if not math.isfinite(a):
+                return False
+        elif not np.isfinite(a).all():
+            return False
+    return True
 
 
 def _unit_quat(q: np.ndarray) -> np.ndarray | None:
@@ -120,14 +129,24 @@ def imu_sample_from_msg(m) -> ImuSample:
 
 
 # -- preprocessed platform motion at the G origin --------------------------------------------
-def measurement_to_msgs(meas: PlatformMeasurement, frame_id: str):
+def measurement_to_msgs(meas: PlatformMeasurement, frame_id: str, out=None):
     """PlatformMeasurement -> (sensor_msgs/Imu, geometry_msgs/AccelStamped), same stamp.
 
     Imu: angular_velocity = omega_G, linear_acceleration = a_app_G (the IMU moved to the G
     origin, eq. 2.2), covariances unknown (zeros). AccelStamped: linear = a_app_G, angular =
-    alpha_meas (the filtered gyro derivative).
+    alpha_meas (the filtered gyro derivative). `out`: an (Imu, AccelStamped) pair to fill,
+    made by this function (only stamp and values change).
     """
     stamp = sec_to_stamp(meas.t)
+    if out is not None:
+        imu, acc = out
+        imu.header.stamp = acc.header.stamp = stamp
+        imu.header.frame_id = acc.header.frame_id = frame_id
+        set_vec(imu.angular_velocity, meas.omega_G)
+        set_vec(imu.linear_acceleration, meas.a_app_G)
+        set_vec(acc.accel.linear, meas.a_app_G)
+        set_vec(acc.accel.angular, meas.alpha_G)
+        return imu, acc
     imu = Imu()
     imu.header.stamp = stamp
     imu.header.frame_id = frame_id
@@ -160,35 +179,38 @@ def measurement_from_msgs(imu, accel, preprocess_cfg) -> PlatformMeasurement:
 
 
 # -- platform estimate / preview ---------------------------------------------------------------
-def estimate_to_msgs(est: PlatformEstimate, frame_id: str):
+_TWIST_COV0 = np.zeros((6, 6))
+_TWIST_COV0[0:3, 0:3] = UNKNOWN_VARIANCE * np.eye(3)
+
+
+def estimate_to_msgs(est: PlatformEstimate, frame_id: str, out=None):
     """PlatformEstimate -> (TwistWithCovarianceStamped, AccelWithCovarianceStamped).
 
     Twist: angular = omega_G with covariance P[omega]; linear (the UGV velocity, not
     estimated) = 0 with UNKNOWN_VARIANCE. Accel: linear = a_app_G, angular = alpha_G, with the
     6x6 covariance of [a_app, alpha] taken from P (including their cross-covariance).
-    The omega-alpha and omega-a_app cross terms of P are not transported.
+    The omega-alpha and omega-a_app cross terms of P are not transported. `out`: a pair to
+    fill, made by this function.
     """
     P = np.asarray(est.P, dtype=float)
     stamp = sec_to_stamp(est.t)
-    tw = TwistWithCovarianceStamped()
-    tw.header.stamp = stamp
-    tw.header.frame_id = frame_id
+    if out is None:
+        tw, ac = TwistWithCovarianceStamped(), AccelWithCovarianceStamped()
+        tw.twist.covariance = _TWIST_COV0.flatten()     # a copy: filled in place below
+    else:
+        tw, ac = out
+    tw.header.stamp = ac.header.stamp = stamp
+    tw.header.frame_id = ac.header.frame_id = frame_id
     set_vec(tw.twist.twist.angular, est.omega_G)
-    C = np.zeros((6, 6))
-    C[0:3, 0:3] = UNKNOWN_VARIANCE * np.eye(3)
+    C = tw.twist.covariance.reshape(6, 6)          # views: written in place
     C[3:6, 3:6] = P[0:3, 0:3]
-    tw.twist.covariance = C.ravel()
-    ac = AccelWithCovarianceStamped()
-    ac.header.stamp = stamp
-    ac.header.frame_id = frame_id
     set_vec(ac.accel.accel.linear, est.a_app_G)
     set_vec(ac.accel.accel.angular, est.alpha_G)
-    D = np.zeros((6, 6))
+    D = ac.accel.covariance.reshape(6, 6)
     D[0:3, 0:3] = P[6:9, 6:9]
     D[3:6, 3:6] = P[3:6, 3:6]
     D[0:3, 3:6] = P[6:9, 3:6]
     D[3:6, 0:3] = P[3:6, 6:9]
-    ac.accel.covariance = D.ravel()
     return tw, ac
 
 
@@ -259,10 +281,11 @@ def reference_from_pose(m) -> tuple[np.ndarray, float]:
 
 
 # -- setpoint on /uav/cmd/rate_thrust --------------------------------------------------------
-def setpoint_to_msg(sp: Setpoint, frame_id: str):
+def setpoint_to_msg(sp: Setpoint, frame_id: str, out=None):
     """Setpoint -> TwistStamped: angular = FLU body rates [rad/s], linear = (0, 0, thrust)
-    with thrust the collective mass-normalized thrust [m/s^2]."""
-    m = TwistStamped()
+    with thrust the collective mass-normalized thrust [m/s^2]. `out`: a message to fill, made
+    by this function."""
+    m = TwistStamped() if out is None else out
     m.header.stamp = sec_to_stamp(sp.t)
     m.header.frame_id = frame_id
     set_vec(m.twist.angular, sp.rates_A)

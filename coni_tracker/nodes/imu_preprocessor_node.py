@@ -48,6 +48,7 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.dropped_before = np.zeros(2, dtype=int)   # core counters of replaced objects
         self.published = 0
         self._rejected_seen = 0
+        self._out = None                 # the (Imu, AccelStamped) pair reused for publishing
         self.pub_imu = self.create_publisher(Imu, interface.MEASURED_IMU, interface.SENSOR_QOS)
         self.pub_accel = self.create_publisher(AccelStamped, interface.MEASURED_ACCEL,
                                                interface.SENSOR_QOS)
@@ -76,7 +77,7 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.imu_in.accept(sample.t)
         if meas is None:
             return
-        imu, accel = measurement_to_msgs(meas, self.frame_id)
+        self._out = imu, accel = measurement_to_msgs(meas, self.frame_id, self._out)
         self.pub_imu.publish(imu)
         self.pub_accel.publish(accel)
         self.published += 1

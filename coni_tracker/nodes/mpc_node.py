@@ -115,6 +115,7 @@ class MpcNode(DiagnosedNode):
         self._pending_wall = 0.0
         self._last_t: float | None = None
         self._win = _new_window()
+        self._setpoint_msg = None                   # reused for publishing
 
         self.pub_setpoint = self.create_publisher(TwistStamped, interface.SETPOINT,
                                                   interface.COMMAND_QOS)
@@ -326,7 +327,8 @@ class MpcNode(DiagnosedNode):
         sp = ctrl.step(t)
         if not finite(sp.thrust, sp.rates_A):     # never expected: the core guarantees it
             sp = ctrl.mapper.hold(t, 9.80665)
-        self.pub_setpoint.publish(setpoint_to_msg(sp, self.body_frame_id))
+        self._setpoint_msg = setpoint_to_msg(sp, self.body_frame_id, self._setpoint_msg)
+        self.pub_setpoint.publish(self._setpoint_msg)
         wall = time.monotonic()
         self._last_t = t
         self.steps += 1

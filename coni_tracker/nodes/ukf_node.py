@@ -70,6 +70,7 @@ class UkfNode(DiagnosedNode):
         self.unpaired = 0
         self.published = 0
         self._pending: dict[int, list] = {}
+        self._out = {}                  # publisher -> its (twist, accel) pair, reused
         self.pub_est_twist = self.create_publisher(
             TwistWithCovarianceStamped, interface.ESTIMATE_TWIST, interface.SENSOR_QOS)
         self.pub_est_accel = self.create_publisher(
@@ -150,7 +151,8 @@ class UkfNode(DiagnosedNode):
             outputs.append((preview, self.pub_prev_twist, self.pub_prev_accel))
         for est, pub_tw, pub_ac in outputs:
             if pub_tw.get_subscription_count() or pub_ac.get_subscription_count():
-                tw, ac = estimate_to_msgs(est, self.frame_id)
+                self._out[pub_tw] = tw, ac = estimate_to_msgs(est, self.frame_id,
+                                                              self._out.get(pub_tw))
                 pub_ac.publish(ac)
                 pub_tw.publish(tw)
         self.published += 1
