@@ -85,6 +85,7 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   tighten_max: 3.0  # largest tightening [m/s^2] range [0.0, 50.0]
   platform_timeout: 0.2  # older platform estimates fall back to static gravity [s] range [0.01, 10.0]
   state_timeout: 0.1  # older relative states give a hold setpoint (hover, no rates) [s] range [0.01, 10.0]
+  latency: 0.0  # known total loop latency to compensate (relative-state age plus setpoint-to-actuation delay), rounded to whole periods dt: the relative state and attitude are predicted forward over the setpoints still in flight (coni_tracker/latency.py); 0: off [s] range [0.0, 0.2]
   max_iter: 400  # OSQP iteration limit range [10, 100000]
   eps_abs: 0.0001  # OSQP absolute tolerance range [1e-09, 1.0]
   eps_rel: 0.0001  # OSQP relative tolerance range [1e-09, 1.0]

@@ -178,6 +178,11 @@ class MpcConfig:
                                     'older platform estimates fall back to static gravity')
     state_timeout: float = param(0.1, 0.01, 10.0, 's',
                                  'older relative states give a hold setpoint (hover, no rates)')
+    latency: float = param(0.0, 0.0, 0.2, 's',
+                           'known total loop latency to compensate (relative-state age plus '
+                           'setpoint-to-actuation delay), rounded to whole periods dt: the '
+                           'relative state and attitude are predicted forward over the '
+                           'setpoints still in flight (coni_tracker/latency.py); 0: off')
     max_iter: int = param(400, 10, 100000, '', 'OSQP iteration limit')
     eps_abs: float = param(1e-4, 1e-9, 1.0, '', 'OSQP absolute tolerance')
     eps_rel: float = param(1e-4, 1e-9, 1.0, '', 'OSQP relative tolerance')

@@ -13,8 +13,9 @@ import numpy as np
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.frames import E3, GRAVITY, quat_to_rot
+from coni_tracker.latency import LatencyPredictor
 from coni_tracker.mapping import SetpointMapper
-from coni_tracker.mpc import LtvMpc, MpcSolution, platform_model
+from coni_tracker.mpc import LtvMpc, Model, MpcSolution, discretize, platform_model
 from coni_tracker.platform import PlatformPipeline
 from coni_tracker.relative_filter import RelativeStateFilter
 from coni_tracker.scheduling import GainScheduler, Weights
@@ -50,6 +51,7 @@ class CgsMpcController:
         self.mpc = LtvMpc(cfg.mpc, cfg.vehicle)
         self.mapper = SetpointMapper(cfg.vehicle, cfg.mpc.dt)
         self.filter = RelativeStateFilter(cfg.relative_filter)
+        self.latency = LatencyPredictor(cfg.mpc.latency, cfg.mpc.dt)
         self.state: RelativeState | None = None
         self.platform: PlatformEstimate | None = None
         self.rejected = 0
@@ -108,6 +110,7 @@ class CgsMpcController:
         if rs is None or t - rs.t > cfg.mpc.state_timeout:
             hover = np.linalg.norm(self.platform.a_app_G) if self.platform else GRAVITY
             sp = self.mapper.hold(t, hover)
+            self.latency.record(sp)
             self._applied = None
             report.compute_ms = 1e3 * (time.perf_counter() - t0)
             self.report = report
@@ -126,12 +129,15 @@ class CgsMpcController:
         model = platform_model(*self._horizon_params(est), weights, cfg.scheduling,
                                compensation, d_G=d)
         tighten = self._tightening(est) if cfg.use_ukf else 0.0
-        sol = self.mpc.solve(x, self.p_ref, model, weights, tighten)
-        mapped = self.mapper.map(t, sol.u0, sol.u1, R_G_A, est.omega_G, self.yaw_ref)
+        x_now, R_now = self._predict_latency(x, R_G_A, model, est.omega_G)
+        sol = self.mpc.solve(x_now, self.p_ref, model, weights, tighten)
+        mapped = self.mapper.map(t, sol.u0, sol.u1, R_now, est.omega_G, self.yaw_ref)
         sp = mapped.setpoint
+        self.latency.record(sp)
         A0, B0, c0 = self.mpc.stage0
-        # the filter carries d as a state: predict with the model's affine term less B0 d
-        self._applied = (A0, B0, c0 - B0 @ d, sp.thrust * R_G_A[:, 2])
+        # the filter carries d as a state: predict with the model's affine term less B0 d;
+        # it stays at the measurement's time, so with the thrust that acted then
+        self._applied = (A0, B0, c0 - B0 @ d, self.latency.acting_thrust() * R_G_A[:, 2])
         report.u_G, report.weights, report.tighten, report.d_G = sol.u0, weights, tighten, d
         report.solution, report.saturated = sol, mapped.saturated
         a = cfg.mpc.dt / ACTIVITY_WINDOW_S
@@ -139,6 +145,13 @@ class CgsMpcController:
         report.compute_ms = 1e3 * (time.perf_counter() - t0)
         self.report = report
         return sp
+
+    def _predict_latency(self, x, R_G_A, model: Model, omega_G):
+        """[p, v] and R_G_A at the time the new setpoint acts (mpc.latency; 0: unchanged)."""
+        if self.latency.n == 0:
+            return x, R_G_A
+        A, B, c, _ = discretize(Model(model.M[:1], model.K[:1], model.g[:1]), self.cfg.mpc.dt)
+        return self.latency.predict(x, R_G_A, A[0], B[0], c[0], omega_G)
 
     def _filtered_state(self, rs: RelativeState) -> np.ndarray:
         """[p, v] for the MPC: filtered (default) or the raw measurement."""

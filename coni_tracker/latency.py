@@ -1,0 +1,67 @@
+"""Loop-latency compensation: predict the relative state over the setpoints still in flight.
+
+With a total loop latency L = N dt (relative-state age plus setpoint-to-actuation delay), the
+setpoint computed at t_k acts on the state of t_k + L_cmd, while the newest measurement is of
+t_k - L_meas. In between act exactly the last N setpoints sent (those given in
+[t_k - L, t_k)). A Smith-predictor-style forward propagation through them gives the state
+the new setpoint will meet:
+
+    translation (eq. 3.1, discretised as in the MPC):  x <- A x + B (T_j z_A) + c,
+    attitude (eq. 1.9, in matrix form):  R_G_A' = R_G_A [omega_A x] - [omega_G x] R_G_A,
+
+with T_j, omega_A,j the setpoint's thrust and body rates, z_A = R_G_A e3 the thrust axis of
+the predicted attitude and omega_G the platform rate (held over the short interval). The
+body rates are taken as flown (the rate loop's lag is not modelled). The state estimate
+itself stays at the measurement's time: it is predicted with the setpoint that acted then,
+`acting_thrust()`, N steps old.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from coni_tracker.types import Setpoint
+
+
+class LatencyPredictor:
+    """Keeps the last N + 1 setpoints; `predict` propagates over the N in flight."""
+
+    def __init__(self, latency: float, dt: float):
+        self.n = round(latency / dt)
+        """N: latency in whole control periods."""
+        self.dt = dt
+        self.sent: deque[Setpoint] = deque(maxlen=self.n + 1)
+        """The setpoints sent, oldest first (before the first one: none)."""
+
+    def record(self, sp: Setpoint) -> None:
+        """Remember a setpoint just sent; before any, pad the history with it."""
+        if not self.sent:
+            self.sent.extend([sp] * (self.n + 1))
+        else:
+            self.sent.append(sp)
+
+    def acting_thrust(self) -> float:
+        """Thrust of the setpoint acting at the newest measurement's time (N steps old)."""
+        return self.sent[0].thrust
+
+    def predict(self, x: np.ndarray, R_G_A: np.ndarray, A: np.ndarray, B: np.ndarray,
+                c: np.ndarray, omega_G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """[p, v] (6) and R_G_A (3x3) after the N setpoints in flight (N = 0: unchanged).
+
+        A (6x6), B (6x3), c (6): one step of the MPC's discretised model (eq. 3.1, affine
+        term with the disturbance estimate); omega_G [rad/s] in G.
+        """
+        if self.n == 0 or len(self.sent) <= self.n:
+            return x, R_G_A
+        x = np.array(x, dtype=float)
+        R = np.array(R_G_A, dtype=float)
+        turn_G = Rotation.from_rotvec(-np.asarray(omega_G, dtype=float) * self.dt).as_matrix()
+        for sp in list(self.sent)[1:]:
+            x = A @ x + B @ (sp.thrust * R[:, 2]) + c
+            R = turn_G @ R @ Rotation.from_rotvec(np.asarray(sp.rates_A) * self.dt).as_matrix()
+        return x, R
+
+
+__all__ = ['LatencyPredictor']
