@@ -12,9 +12,10 @@ leaving the simulator to the setpoint reaching a subscriber (IMU -> preprocessor
 MPC -> probe, four DDS hops and the three computations). The report also gives the same
 difference of the writers' source times (simulator -> MPC publish, one host clock).
 
-CPU: user + system time of each node process (from /proc) over the simulated run, per
-simulated second (less load-dependent than the latency). `--executor events|single` sets
-CONI_TRACKER_EXECUTOR for the nodes (`coni_tracker.nodes.base.run`).
+CPU: user + system time of each node process (from /proc) and of this probe over the
+simulated run, per simulated second (less load-dependent than the latency).
+`--executor events|single` sets CONI_TRACKER_EXECUTOR for the nodes
+(`coni_tracker.nodes.base.run`).
 
 Period jitter: the spread of the intervals between successive setpoints (nominal 10 ms). A
 period is on time when its setpoint arrives within one control period of its IMU sample and no
@@ -27,6 +28,7 @@ import argparse
 import json
 import os
 import random
+import struct
 import sys
 import tempfile
 import time
@@ -36,6 +38,8 @@ import numpy as np
 import yaml
 
 TARGETS = {'median_ms': 3.0, 'p99_ms': 10.0, 'on_time': 0.98}
+CDR_STAMP = struct.Struct('<iI')   # std_msgs/Header.stamp (sec, nanosec), little-endian CDR
+CPU_SAMPLE_EVERY = 50              # setpoints between CPU readings
 
 
 def main() -> int:
@@ -64,7 +68,6 @@ def main() -> int:
     from sensor_msgs.msg import Imu
 
     from coni_tracker.nodes import interface
-    from coni_tracker.nodes.conversions import stamp_ns
     from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
     from sim_bridge.scenario import load_scenario
 
@@ -88,18 +91,21 @@ def main() -> int:
 
     rclpy.init(domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     probe = Node('latency_probe')
-    # {stamp ns: (reception, source) wall ns}, from the middleware's message info
+    # {stamp ns: (reception, source) wall ns}, from the middleware's message info; the probe
+    # takes the serialised messages (no deserialisation) and reads header.stamp from the CDR
     imu_rx: dict[int, tuple[int, int]] = {}
     sp_rx: dict[int, tuple[int, int]] = {}
 
     def recorder(into):
-        def on_message(msg, info):
-            into.setdefault(stamp_ns(msg.header.stamp),
+        def on_message(cdr: bytes, info):
+            sec, nanosec = CDR_STAMP.unpack_from(cdr, 4)     # after the encapsulation header
+            into.setdefault(sec * 1_000_000_000 + nanosec,
                             (info['received_timestamp'], info['source_timestamp']))
         return on_message
-    probe.create_subscription(Imu, interface.UGV_IMU, recorder(imu_rx), interface.SENSOR_QOS)
+    probe.create_subscription(Imu, interface.UGV_IMU, recorder(imu_rx), interface.SENSOR_QOS,
+                              raw=True)
     probe.create_subscription(TwistStamped, interface.SETPOINT, recorder(sp_rx),
-                              interface.COMMAND_QOS)
+                              interface.COMMAND_QOS, raw=True)
     executor = SingleThreadedExecutor()
     executor.add_node(probe)
     group = ProcessGroup(log_dir=tmp / 'logs', new_session=True)
@@ -117,9 +123,10 @@ def main() -> int:
         n_sp = 0
         while group.alive('sim') and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-            if len(sp_rx) != n_sp:
+            if len(sp_rx) >= n_sp + (CPU_SAMPLE_EVERY if n_sp else 1):
                 n_sp = len(sp_rx)
                 cpu = {n: cpu_seconds(group.procs[n].popen.pid) for n in nodes}
+                cpu['probe'] = time.process_time()
                 cpu0, cpu1 = cpu0 or (cpu, max(sp_rx)), (cpu, max(sp_rx))
     finally:
         codes = group.stop()
@@ -142,7 +149,8 @@ def main() -> int:
     on_time = sum(1 for k in expected if k in sp_rx and k in imu_rx
                   and (sp_rx[k][0] - imu_rx[k][0]) * 1e-6 <= wall_period_ms) / len(expected)
     sim_s = (cpu1[1] - cpu0[1]) * 1e-9
-    cpu = {n: (cpu1[0][n] - cpu0[0][n]) / sim_s for n in nodes} if sim_s > 0 else {}
+    cpu = {n: (cpu1[0][n] - cpu0[0][n]) / sim_s for n in cpu1[0]} if sim_s > 0 else {}
+    probe_cpu = cpu.pop('probe', 0.0)
     report = {
         'samples': len(lat), 'ticks_expected': len(expected),
         'median_ms': float(np.median(lat)), 'p90_ms': float(np.percentile(lat, 90)),
@@ -154,6 +162,7 @@ def main() -> int:
         'on_time': on_time, 'realtime_factor': args.realtime_factor,
         'composed': args.composed, 'executor': os.environ.get('CONI_TRACKER_EXECUTOR', ''),
         'cpu_per_sim_s': cpu, 'cpu_total_per_sim_s': sum(cpu.values()),
+        'probe_cpu_per_sim_s': probe_cpu,
         'node_exit_codes': codes, 'cpus': os.cpu_count(),
         'load_avg_1min': os.getloadavg()[0],
     }
@@ -170,7 +179,7 @@ def main() -> int:
           f'{report["source_median_ms"]:.2f} ms, p99 {report["source_p99_ms"]:.2f} ms')
     print('CPU seconds per simulated second: '
           + ', '.join(f'{n} {c:.2f}' for n, c in cpu.items())
-          + f' (total {report["cpu_total_per_sim_s"]:.2f})')
+          + f' (total {report["cpu_total_per_sim_s"]:.2f}; this probe {probe_cpu:.2f})')
     print(f'machine: {os.cpu_count()} CPUs, load average {report["load_avg_1min"]:.2f}; '
           f'node logs in {tmp / "logs"}')
     print(json.dumps(report))

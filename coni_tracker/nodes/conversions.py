@@ -18,6 +18,7 @@ new message costs about as much as publishing it).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -100,6 +101,15 @@ def finite(*arrays) -> bool:
     return True
 
 
+@functools.lru_cache(maxsize=64)
+def diag_covariance(diagonal: tuple[float, ...]) -> np.ndarray:
+    """Row-major covariance with this diagonal, read-only and shared (messages only carry it:
+    a stream's constant covariance is built once, not per message)."""
+    out = np.diag(np.asarray(diagonal, dtype=float)).ravel()
+    out.flags.writeable = False
+    return out
+
+
 def _unit_quat(q: np.ndarray) -> np.ndarray | None:
     n = float(np.linalg.norm(q))
     if not (math.isfinite(n) and n > 0.5):
@@ -117,8 +127,8 @@ def imu_sample_to_msg(s: ImuSample, frame_id: str, gyro_var: float = 0.0,
     m.orientation_covariance[0] = -1.0
     set_vec(m.angular_velocity, s.gyro)
     set_vec(m.linear_acceleration, s.accel)
-    m.angular_velocity_covariance = np.diag([gyro_var] * 3).ravel()
-    m.linear_acceleration_covariance = np.diag([accel_var] * 3).ravel()
+    m.angular_velocity_covariance = diag_covariance((float(gyro_var),) * 3)
+    m.linear_acceleration_covariance = diag_covariance((float(accel_var),) * 3)
     return m
 
 
@@ -253,8 +263,9 @@ def relative_state_to_odom(rs: RelativeState, frame_id: str, child_frame_id: str
     set_quat(m.pose.pose.orientation, rs.q_G_A)
     R_G_A = quat_to_rot(rs.q_G_A)
     set_vec(m.twist.twist.linear, R_G_A.T @ np.asarray(rs.v_G_A, dtype=float))
-    m.pose.covariance = np.diag([sigma_p ** 2] * 3 + [sigma_theta ** 2] * 3).ravel()
-    m.twist.covariance = np.diag([sigma_v ** 2] * 3 + [UNKNOWN_VARIANCE] * 3).ravel()
+    m.pose.covariance = diag_covariance((float(sigma_p) ** 2,) * 3
+                                        + (float(sigma_theta) ** 2,) * 3)
+    m.twist.covariance = diag_covariance((float(sigma_v) ** 2,) * 3 + (UNKNOWN_VARIANCE,) * 3)
     return m
 
 
