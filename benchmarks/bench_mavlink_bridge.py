@@ -14,19 +14,12 @@ from __future__ import annotations
 import argparse
 import os
 import random
-import socket
 import subprocess
 import sys
 import threading
 import time
 
 import numpy as np
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def main(argv=None) -> int:
@@ -46,7 +39,7 @@ def main(argv=None) -> int:
     from coni_tracker.runtime import limit_blas_threads
 
     limit_blas_threads()
-    port = free_port()
+    port = mav.free_udp_port()
     bridge = subprocess.Popen([sys.executable, '-m', 'coni_tracker.nodes.mavlink_bridge_node',
                                '--ros-args', '-p', f'url:=udpin:127.0.0.1:{port}',
                                '--log-level', 'warn'])

@@ -1,19 +1,12 @@
 """Test helpers for the MAVLink tests: free loopback ports and a scripted PX4 stand-in."""
 from __future__ import annotations
 
-import socket
-
 from coni_tracker.px4 import mav
 
 mavlink = mav.mavlink
 OFFBOARD = mav.px4_custom_mode(mav.MAIN_OFFBOARD)
 LOITER = mav.px4_custom_mode(mav.MAIN_AUTO, mav.AUTO_LOITER)
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
+free_port = mav.free_udp_port
 
 
 class Autopilot:

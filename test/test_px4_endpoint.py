@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from mavlink_support import free_port
 
 pytest.importorskip('pymavlink')
 
@@ -29,12 +30,6 @@ from sim_bridge.uav import UavTruth
 
 R = mavlink
 KEY = bytes(range(32))
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def uav_truth(p=(0.0, 0.0, 1.5), v=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0)):

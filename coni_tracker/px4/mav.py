@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import socket
 from pathlib import Path
 
 os.environ.setdefault('MAVLINK20', '1')
@@ -73,6 +74,13 @@ def connect(url: str, source_system: int, source_component: int):
         raise ValueError(f'url {url!r}: {exc}') from None
 
 
+def free_udp_port(host: str = '127.0.0.1') -> int:
+    """A UDP port that is free on `host` right now (for local links: tests, the demo)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
 def load_signing_key(path: str | os.PathLike) -> bytes:
     """The 32-byte MAVLink 2 signing key in a file.
 
@@ -98,5 +106,5 @@ def load_signing_key(path: str | os.PathLike) -> bytes:
 
 
 __all__ = ['AUTO_LAND', 'AUTO_LOITER', 'MAIN_AUTO', 'MAIN_OFFBOARD', 'MAIN_POSCTL', 'connect',
-           'is_armed', 'load_signing_key', 'mavlink', 'mavutil', 'px4_custom_mode', 'px4_mode',
-           'px4_mode_name']
+           'free_udp_port', 'is_armed', 'load_signing_key', 'mavlink', 'mavutil',
+           'px4_custom_mode', 'px4_mode', 'px4_mode_name']

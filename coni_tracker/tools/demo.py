@@ -109,6 +109,7 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
             bridge['url'] = args.mavlink
             sim['uav_link'] = 'external'
         else:
+            from coni_tracker.px4.mav import free_udp_port
             port = free_udp_port()
             bridge.update(url=f'udpin:127.0.0.1:{port}', hover_throttle_source='autopilot')
             sim.update(uav_link='mavlink', mavlink_url=f'udpout:127.0.0.1:{port}',
@@ -118,13 +119,6 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
                           hover_throttle=float(args.bridge_hover_throttle))
         params['mavlink_bridge'] = {'ros__parameters': bridge}
     return params
-
-
-def free_udp_port() -> int:
-    import socket
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def with_takeoff(scenario, seconds: float) -> dict:
