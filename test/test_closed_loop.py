@@ -49,3 +49,15 @@ def test_true_error_is_measured_against_world_truth():
     r = run_closed_loop(load_scenario('low_dynamic', {'duration': 1.0}), ControllerConfig())
     noise = r.series['p_meas'] - r.series['p_G_A']
     assert 0.01 < np.std(noise) < 0.03   # the 2 cm position noise sits between them
+
+
+def test_latency_compensation_tolerates_40_ms_that_flips_the_uncompensated_loop():
+    """40 ms loop latency (20 ms measurement age + 20 ms actuation, in the simulator's world
+    truth) on the launch and turns of high_dynamic: uncompensated, the attitude loop acts on a
+    stale attitude and goes bang-bang; with mpc.latency = 0.04 it tracks within a few cm."""
+    sc = load_scenario('high_dynamic', {'duration': 8.0, 'relative.latency': 0.02,
+                                        'uav.command_latency': 0.02})
+    plain = run_closed_loop(sc, ControllerConfig()).metrics
+    comp = run_closed_loop(sc, replace(ControllerConfig(), **{'mpc.latency': 0.04})).metrics
+    assert comp['rmse'] < 0.05 and comp['violations'] < 0.2
+    assert plain['rmse'] > 0.1 and plain['violations'] > 0.5
