@@ -1,17 +1,24 @@
-"""Added latency of mavlink_bridge_node: ROS setpoint published -> SET_ATTITUDE_TARGET datagram.
+"""Added latency of mavlink_bridge_node: ROS setpoint in -> SET_ATTITUDE_TARGET datagram out.
 
     python benchmarks/bench_mavlink_bridge.py [--duration 30] [--rate 100]
 
 Starts the bridge as its own process (udpin on a free loopback port), plays the autopilot with
 pymavlink (1 Hz heartbeat) and publishes /uav/cmd/rate_thrust at `rate` Hz from this process.
 Each setpoint carries a unique stamp, which the bridge writes into time_boot_ms; the datagram's
-arrival is matched to its publication time (one monotonic clock, one machine). Prints the
-latency median / p99 / max, the forwarded fraction and the bridge's own callback -> sendto time
-(from its /diagnostics). Targets: median <= 1 ms, p99 <= 5 ms, >= 99.5 % forwarded.
+arrival is matched to its publication time (one monotonic clock, one machine).
+
+Prints the forwarded fraction, the latency the bridge adds (setpoint callback entry -> sendto
+returned, measured by the bridge and reported per 1 s window in its /diagnostics: the median of
+the window medians and the worst window p99) and the end-to-end latency (publish in this
+process -> datagram received here: median / p99 / max), which also holds the DDS hop and the
+executor's dispatch that every ROS subscriber of the setpoint pays, on the direct path too.
+Targets (issue 4, for the added latency): median <= 1 ms, p99 <= 5 ms, >= 99.5 % forwarded.
+The last line is JSON.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import random
 import subprocess
@@ -64,14 +71,15 @@ def main(argv=None) -> int:
     rclpy.init()
     node = rclpy.create_node('bench_mavlink_bridge')
     pub = node.create_publisher(TwistStamped, interface.SETPOINT, interface.COMMAND_QOS)
-    diag: list[float] = []
+    diag: list[tuple[float, float]] = []     # per 1 s diagnostics window: (median, p99)
 
     def on_diag(msg):
         for s in msg.status:
             if 'mavlink_bridge' in s.name:
                 v = {kv.key: kv.value for kv in s.values}
-                if 'forward latency ms median' in v and int(v.get('forwarded', '0')) > 0:
-                    diag.append(float(v['forward latency ms median']))
+                if 'forward latency ms p99' in v and int(v.get('forwarded', '0')) > 0:
+                    diag.append((float(v['forward latency ms median']),
+                                 float(v['forward latency ms p99'])))
     node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, on_diag, 10)
     thread = threading.Thread(target=autopilot, daemon=True)
     thread.start()
@@ -112,13 +120,23 @@ def main(argv=None) -> int:
     load = os.getloadavg()[0]
     print(f'setpoints published: {len(published)} at {args.rate:g} Hz, forwarded: {len(lat)} '
           f'({100 * fraction:.2f} %, target >= 99.5 %)')
-    if len(lat):
-        print(f'ROS publish -> datagram received: median {np.median(lat):.2f} ms '
-              f'(target <= 1), p99 {np.percentile(lat, 99):.2f} ms (target <= 5), '
-              f'max {lat.max():.2f} ms')
+    report = {'published': len(published), 'forwarded_fraction': fraction,
+              'load_avg_1min': load, 'cpus': os.cpu_count()}
     if diag:
-        print(f'bridge callback -> sendto (its diagnostics): median {np.median(diag):.3f} ms')
+        med, p99 = np.median([d[0] for d in diag]), max(d[1] for d in diag)
+        print(f'added by the bridge, setpoint callback -> sendto (its diagnostics, {len(diag)} '
+              f'windows of 1 s): median {med:.3f} ms (target <= 1), worst window p99 '
+              f'{p99:.3f} ms (target <= 5)')
+        report.update(bridge_median_ms=med, bridge_p99_ms=p99)
+    if len(lat):
+        print(f'end to end, ROS publish (other process) -> datagram received: median '
+              f'{np.median(lat):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, max '
+              f'{lat.max():.2f} ms (includes the DDS hop and executor dispatch that any ROS '
+              f'subscriber of the setpoint pays, e.g. sim_node on the direct path)')
+        report.update(e2e_median_ms=float(np.median(lat)),
+                      e2e_p99_ms=float(np.percentile(lat, 99)), e2e_max_ms=float(lat.max()))
     print(f'load average {load:.2f} on {os.cpu_count()} cores')
+    print(json.dumps(report))
     return 0
 
 

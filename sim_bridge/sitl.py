@@ -49,7 +49,7 @@ class Sitl:
 
     def __init__(self, uav_cfg, url: str = DEFAULT_URL, *, hover_throttle: float = 0.5,
                  realtime_factor: float = 1.0, loss_action: str = 'hold',
-                 control_rate: float = 250.0, log=None):
+                 control_rate: float = 250.0, telemetry_rate: float = 50.0, log=None):
         if not realtime_factor > 0.0:
             raise ValueError(f'realtime_factor {realtime_factor}: must be positive')
         self.uav = UavModel(uav_cfg, np.zeros(3), np.zeros(3), (1.0, 0.0, 0.0, 0.0),
@@ -59,7 +59,7 @@ class Sitl:
         self.realtime_factor = float(realtime_factor)
         self.endpoint = Px4Endpoint(url, hover_throttle=hover_throttle, start_armed=False,
                                     start_mode='AUTO.LOITER', ground_z=0.0,
-                                    loss_action=loss_action)
+                                    loss_action=loss_action, telemetry_rate=telemetry_rate)
         self.t = 0.0
         self.steps = 0
         self.skipped = 0
@@ -122,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
                         '(default px4_handover)')
     p.add_argument('--realtime-factor', type=float, default=1.0,
                    help='simulated seconds per wall second (default 1); match sim_node\'s')
+    p.add_argument('--telemetry-rate', type=float, default=50.0,
+                   help='ATTITUDE_QUATERNION + LOCAL_POSITION_NED rate [Hz] (default 50, about '
+                        'PX4\'s onboard-link default; a companion can ask for more with '
+                        'MAV_CMD_SET_MESSAGE_INTERVAL)')
     p.add_argument('--loss-action', choices=tuple(LOSS_ACTIONS), default='hold',
                    help='offboard-loss failsafe (COM_OBL_RC_ACT): hold or land (default hold)')
     return p
@@ -137,6 +141,8 @@ def main(argv=None) -> int:
             raise ValueError(f'--hover-throttle {args.hover_throttle}: must lie in (0, 1)')
         if not args.realtime_factor > 0.0 or not math.isfinite(args.realtime_factor):
             raise ValueError(f'--realtime-factor {args.realtime_factor}: must be positive')
+        if not 0.0 < args.telemetry_rate <= 1000.0:
+            raise ValueError(f'--telemetry-rate {args.telemetry_rate}: must lie in (0, 1000]')
     except (ConfigError, ValueError) as exc:
         print(f'coni-tracker-sitl: error: {exc}', file=sys.stderr)
         return 2
@@ -151,7 +157,8 @@ def main(argv=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
     sitl = Sitl(cfg, args.url, hover_throttle=args.hover_throttle,
-                realtime_factor=args.realtime_factor, loss_action=args.loss_action, log=log)
+                realtime_factor=args.realtime_factor, loss_action=args.loss_action,
+                telemetry_rate=args.telemetry_rate, log=log)
     log(f'{args.url}, hover throttle {args.hover_throttle:g}, physics '
         f'{cfg.physics_rate:g} Hz, realtime factor {args.realtime_factor:g}: on the ground, '
         f'{sitl.endpoint.mode}, disarmed')

@@ -32,11 +32,11 @@ UAV = load_scenario('px4_handover').uav
 class Companion:
     """A companion computer (udpin) flying the stand-in (udpout) on a synthetic clock."""
 
-    def __init__(self, hover=HOVER):
+    def __init__(self, hover=HOVER, **sitl_options):
         port = free_port()
         self.conn = mavutil.mavlink_connection(f'udpin:127.0.0.1:{port}', source_system=1,
                                                source_component=R.MAV_COMP_ID_ONBOARD_COMPUTER)
-        self.sitl = Sitl(UAV, f'udpout:127.0.0.1:{port}', hover_throttle=hover)
+        self.sitl = Sitl(UAV, f'udpout:127.0.0.1:{port}', hover_throttle=hover, **sitl_options)
         self.now = 0.0
         self.log = []            # every message received, in order
         self.advance(0.01)       # the first HEARTBEAT tells the companion the stand-in's port
@@ -92,6 +92,20 @@ def companion():
     c = Companion()
     yield c
     c.close()
+
+
+@pytest.mark.parametrize('rate', [50.0, 125.0])
+def test_telemetry_comes_at_the_configured_rate(rate):
+    c = Companion(telemetry_rate=rate)
+    try:
+        c.advance(2.0, dt=0.002)                 # the process advances every 2 ms too
+        c.read()
+        for kind in ('LOCAL_POSITION_NED', 'ATTITUDE_QUATERNION'):
+            stamps = [m.time_boot_ms for m in c.log if m.get_type() == kind]
+            assert len(stamps) == pytest.approx(2.0 * rate, abs=2), kind
+            assert np.median(np.diff(stamps)) == pytest.approx(1e3 / rate, abs=2.0), kind
+    finally:
+        c.close()
 
 
 def take_off(c, throttle=0.6, until=3.0):

@@ -444,6 +444,12 @@ def spin(executor, future=None) -> None:
             raise ExternalShutdownException()
 
 
+def spin_for(executor, seconds: float) -> None:
+    """Run callbacks for `seconds` of wall time (works for both executors of `make_executor`;
+    the EventsExecutor of rclpy 7.1 has no working `spin_once`)."""
+    executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+
+
 def ignore_signals() -> None:
     """While shutting down, a second Ctrl-C or SIGTERM must not interrupt the clean-up."""
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -189,6 +189,7 @@ class MavlinkBridgeNode(DiagnosedNode):
             'bad messages': s.bad_messages, 'link losses': s.link_losses,
             'commands sent': s.commands_sent, 'commands refused': s.commands_refused,
             'forward latency ms median': float(np.median(lat)),
+            'forward latency ms p99': float(np.percentile(lat, 99)),
             'forward latency ms max': float(np.max(lat)),
         }
         if b.link != 'up':

@@ -199,10 +199,10 @@ def main(argv=None) -> int:
     os.environ['ROS_DOMAIN_ID'] = str(domain)
 
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
     from tqdm import tqdm
 
+    from coni_tracker.nodes.base import make_executor, spin_for
     from coni_tracker.nodes.conversions import stamp_to_sec
     from coni_tracker.tools.recorder import BagRecorder
 
@@ -217,7 +217,7 @@ def main(argv=None) -> int:
     recorder.create_subscription(Clock, interface.CLOCK,
                                  lambda m: progress.__setitem__('t', stamp_to_sec(m.clock)),
                                  interface.CLOCK_SUB_QOS)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()                   # the EventsExecutor: ~6x less CPU per message
     executor.add_node(recorder)
     group = ProcessGroup(log_dir=out / 'logs', new_session=True)
     ros_args = []
@@ -233,7 +233,7 @@ def main(argv=None) -> int:
         for name in nodes:
             group.start(name, ros_args)
         while not recorder.subscribed(ONBOARD_TOPICS):
-            executor.spin_once(timeout_sec=0.1)
+            spin_for(executor, 0.1)
             _check_children(group, nodes)
             if time.monotonic() - wall0 > 60.0:
                 raise RuntimeError('the onboard nodes did not come up within 60 s')
@@ -242,7 +242,7 @@ def main(argv=None) -> int:
                   file=sys.stderr, bar_format='{l_bar}{bar}| {n:.2f}/{total:.2f} sim s '
                                               '[{elapsed}<{remaining}]') as bar:
             while group.alive('sim'):
-                executor.spin_once(timeout_sec=0.05)
+                spin_for(executor, 0.05)
                 bar.update(round(progress['t'] - bar.n, 2))
                 _check_children(group, nodes)
                 if time.monotonic() - wall0 > timeout:
@@ -255,7 +255,7 @@ def main(argv=None) -> int:
                             args.land_timeout / min(1.0, args.realtime_factor))
         end = time.monotonic() + 1.0           # in-flight messages and the last diagnostics
         while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+            spin_for(executor, 0.05)
     except KeyboardInterrupt:
         status = 'interrupted'
     except RuntimeError as exc:
@@ -300,6 +300,8 @@ def land_and_disarm(node, executor, timeout: float) -> None:
     """Ask the bridge for MAV_CMD_NAV_LAND, then wait for the autopilot to disarm."""
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
+
+    from coni_tracker.nodes.base import spin_for
     armed = {'value': True}
     node.create_subscription(Bool, interface.MAVLINK_ARMED,
                              lambda m: armed.__setitem__('value', m.data), interface.LATCHED_QOS)
@@ -316,7 +318,7 @@ def land_and_disarm(node, executor, timeout: float) -> None:
             sent = result is not None and result.success
             print(f'coni-tracker-demo: land: {result.message if result else "no answer"}',
                   file=sys.stderr)
-        executor.spin_once(timeout_sec=0.1)
+        spin_for(executor, 0.1)
     if armed['value']:
         raise RuntimeError(f'the autopilot did not land and disarm within {timeout:g} s')
     print('coni-tracker-demo: landed and disarmed', file=sys.stderr)
