@@ -5,7 +5,9 @@
 Prints, for the default config (Np = 60): the controller step (preprocess + UKF + scheduling +
 MPC solve + mapping, i.e. everything between two setpoints) median / p99 / max in ms, the split
 into its parts, OSQP iterations, and the realtime factor of a full closed-loop scenario
-(simulator included) on one core.
+(simulator included) on one core. The first line holds host-speed yardsticks: the same code's
+step time scales with the small-numpy figure across VMs (2026-12-16: 0.65-0.69 s and 32 us, step
+median 4.1-4.3 ms, on a host where 3275638's code took 6.9 ms against 2.6 ms on 2026-12-12).
 """
 from __future__ import annotations
 
@@ -16,6 +18,27 @@ import time
 import numpy as np
 
 from coni_tracker.runtime import limit_blas_threads
+
+
+def host_reference() -> tuple[float, float]:
+    """Host-speed yardsticks, best of 3: (s for 10^7 pure-Python additions, us per small-numpy
+    call: np.cross of 3-vectors, np.clip, a 9x9 Cholesky; what the controller step is made of)."""
+    x, y = np.array([0.1, 0.2, 0.3]), np.array([0.3, -0.1, 0.2])
+    spd = np.eye(9) * 2.0 + 0.1
+    py = small = float('inf')
+    for _ in range(3):
+        t0 = time.perf_counter()
+        total = 0
+        for i in range(10_000_000):
+            total += i
+        py = min(py, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        for _ in range(2000):
+            np.cross(x, y)
+            np.clip(x, 0.0, 0.2)
+            np.linalg.cholesky(spd)
+        small = min(small, (time.perf_counter() - t0) / 6000 * 1e6)
+    return py, small
 
 
 def main() -> None:
@@ -33,7 +56,10 @@ def main() -> None:
 
     scenario = load_scenario(args.scenario)
     cfg = controller_for(scenario, ControllerConfig())
-    print(f'machine: {platform.machine()}, python {platform.python_version()}')
+    py_s, numpy_us = host_reference()
+    print(f'machine: {platform.machine()}, python {platform.python_version()}, numpy '
+          f'{np.__version__}; host reference: {py_s:.2f} s per 10^7 Python additions, '
+          f'{numpy_us:.1f} us per small-numpy call')
     print(f'scenario {scenario.name}: {scenario.duration} s, Np={cfg.mpc.horizon}, '
           f'Nc={cfg.mpc.control_horizon}, IMU {scenario.imu.rate:g} Hz')
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coni_tracker.frames import G_W, quat_multiply, quat_to_rot
+from coni_tracker.frames import G_W, cross, quat_multiply, quat_to_rot
 
 
 def apparent_acceleration(R_W_G, a_W_G) -> np.ndarray:
@@ -21,17 +21,17 @@ def apparent_acceleration(R_W_G, a_W_G) -> np.ndarray:
 
 def coriolis(omega_G, v_G_A) -> np.ndarray:
     """Coriolis acceleration term of eq. (1.8): -2 omega x v."""
-    return -2.0 * np.cross(omega_G, v_G_A)
+    return -2.0 * cross(omega_G, v_G_A)
 
 
 def centrifugal(omega_G, p_G_A) -> np.ndarray:
     """Centrifugal term of eq. (1.8): -omega x (omega x p); points away from the rotation axis."""
-    return -np.cross(omega_G, np.cross(omega_G, p_G_A))
+    return -cross(omega_G, cross(omega_G, p_G_A))
 
 
 def euler(alpha_G, p_G_A) -> np.ndarray:
     """Euler term of eq. (1.8): -alpha x p."""
-    return -np.cross(alpha_G, p_G_A)
+    return -cross(alpha_G, p_G_A)
 
 
 def relative_acceleration(u_G, a_app_G, omega_G, alpha_G, p_G_A, v_G_A) -> np.ndarray:

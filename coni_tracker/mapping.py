@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coni_tracker.config import VehicleConfig
-from coni_tracker.frames import vee
+from coni_tracker.frames import cross, vee
 from coni_tracker.types import Setpoint
 
 
@@ -19,13 +19,13 @@ def desired_attitude(u_G: np.ndarray, yaw_G: float) -> np.ndarray:
     """R_G_Ad whose z axis is u_G / |u_G| and whose x axis heads along yaw_G (in G)."""
     z = u_G / np.linalg.norm(u_G)
     x_c = np.array([np.cos(yaw_G), np.sin(yaw_G), 0.0])
-    y = np.cross(z, x_c)
+    y = cross(z, x_c)
     n = np.linalg.norm(y)
     if n < 1e-6:  # thrust along the heading: keep any orthogonal y
-        y = np.cross(z, [0.0, 1.0, 0.0])
+        y = cross(z, [0.0, 1.0, 0.0])
         n = np.linalg.norm(y)
     y /= n
-    return np.column_stack([np.cross(y, z), y, z])
+    return np.column_stack([cross(y, z), y, z])
 
 
 @dataclass(frozen=True)

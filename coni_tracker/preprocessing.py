@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from coni_tracker.config import PreprocessConfig
-from coni_tracker.frames import rpy_to_rot
+from coni_tracker.frames import cross, rpy_to_rot
 from coni_tracker.types import ImuSample, PlatformMeasurement
 
 
@@ -165,13 +165,6 @@ class ImuPreprocessor:
                                    a_app_G=a_app_G, f_imu_G=f_imu_G)
 
 
-def _cross(a, b) -> np.ndarray:
-    """a x b over the last axis (np.cross is ~10x slower for single 3-vectors)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 def compensation(omega_G, alpha_G, r_G) -> np.ndarray:
     """Fig. 2: tangential alpha x r plus centripetal omega x (omega x r) acceleration at r_G.
 
@@ -179,4 +172,4 @@ def compensation(omega_G, alpha_G, r_G) -> np.ndarray:
     (..., 3).
     """
     omega_G, alpha_G, r_G = (np.asarray(v, dtype=float) for v in (omega_G, alpha_G, r_G))
-    return _cross(alpha_G, r_G) + _cross(omega_G, _cross(omega_G, r_G))
+    return cross(alpha_G, r_G) + cross(omega_G, cross(omega_G, r_G))

@@ -1,26 +1,13 @@
 """Small vector and quaternion helpers for the simulator's per-sample paths.
 
-At the sizes of the simulator loop (single 3-vectors) `np.cross` and the broadcasting helpers
-of `coni_tracker.frames` cost several microseconds each in call overhead; these do the same
-arithmetic directly. The tests check them against numpy / scipy.
+At the sizes of the simulator loop (single vectors) the broadcasting helpers of
+`coni_tracker.frames` cost several microseconds each in call overhead; these do the same
+arithmetic directly (the cross product is `coni_tracker.frames.cross`). The tests check them
+against numpy / scipy.
 """
 from __future__ import annotations
 
 import numpy as np
-
-
-def cross(a, b) -> np.ndarray:
-    """a x b over (..., 3) arrays (broadcasting)."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def cross3(a, b) -> np.ndarray:
-    """a x b for two single (3,) vectors."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
 
 
 def quat_mul(a, b) -> np.ndarray:
@@ -58,4 +45,4 @@ def rotvec_to_quat(rotvec) -> np.ndarray:
     return np.concatenate([np.cos(half), k * rotvec], axis=-1)
 
 
-__all__ = ['cross', 'cross3', 'quat_conj', 'quat_mul', 'quat_to_rot', 'rotvec_to_quat']
+__all__ = ['quat_conj', 'quat_mul', 'quat_to_rot', 'rotvec_to_quat']

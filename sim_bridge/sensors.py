@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from coni_tracker.frames import rpy_to_rot
+from coni_tracker.frames import cross, rpy_to_rot
 from coni_tracker.types import ImuSample, RelativeState
-from sim_bridge.fastmath import cross, cross3, quat_mul, rotvec_to_quat
+from sim_bridge.fastmath import quat_mul, rotvec_to_quat
 
 STREAMS = ('gyro', 'accel', 'position', 'velocity', 'attitude')
 
@@ -53,7 +53,7 @@ def relative_from_world(p_W_G, v_W_G, R_W_G, omega_G, p_W_A, v_W_A, R_W_A):
     """
     R_G_W = np.asarray(R_W_G, dtype=float).T
     p_G_A = R_G_W @ (np.asarray(p_W_A) - p_W_G)
-    v_G_A = R_G_W @ (np.asarray(v_W_A) - v_W_G) - cross3(omega_G, p_G_A)
+    v_G_A = R_G_W @ (np.asarray(v_W_A) - v_W_G) - cross(omega_G, p_G_A)
     return p_G_A, v_G_A, R_G_W @ R_W_A
 
 

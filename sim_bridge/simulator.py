@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coni_tracker.frames import G_W, rot_to_quat
+from coni_tracker.frames import G_W, cross, rot_to_quat
 from coni_tracker.types import ImuSample, RelativeState, Setpoint
-from sim_bridge.fastmath import cross3, quat_conj, quat_mul, quat_to_rot
+from sim_bridge.fastmath import quat_conj, quat_mul, quat_to_rot
 from sim_bridge.scenario import Scenario
 from sim_bridge.sensors import ImuSensor, RelativeSensor, noise_streams, relative_from_world
 from sim_bridge.uav import UavModel, UavTruth
@@ -68,18 +68,18 @@ def trim_state(ugv: UgvTruth, p_G_A, yaw_G: float, drag: float):
     R_W_G, omega_G = ugv.R_W_G, ugv.omega_G
     p_G_A = np.asarray(p_G_A, dtype=float)
     p_W_A = ugv.p_W_G + R_W_G @ p_G_A
-    v_W_A = ugv.v_W_G + R_W_G @ np.cross(omega_G, p_G_A)
-    a_W_A = ugv.a_W_G + R_W_G @ (np.cross(ugv.alpha_G, p_G_A)
-                                 + np.cross(omega_G, np.cross(omega_G, p_G_A)))
+    v_W_A = ugv.v_W_G + R_W_G @ cross(omega_G, p_G_A)
+    a_W_A = ugv.a_W_G + R_W_G @ (cross(ugv.alpha_G, p_G_A)
+                                 + cross(omega_G, cross(omega_G, p_G_A)))
     f_W = a_W_A - G_W + drag * v_W_A
     thrust = float(np.linalg.norm(f_W))
     z = f_W / thrust if thrust > 1e-6 else R_W_G[:, 2]
     x_des = R_W_G @ np.array([math.cos(yaw_G), math.sin(yaw_G), 0.0])
     x = x_des - (x_des @ z) * z
     if np.linalg.norm(x) < 1e-6:  # heading along the thrust axis: any perpendicular will do
-        x = np.cross(R_W_G[:, 1], z)
+        x = cross(R_W_G[:, 1], z)
     x /= np.linalg.norm(x)
-    R_W_A = np.column_stack([x, np.cross(z, x), z])
+    R_W_A = np.column_stack([x, cross(z, x), z])
     omega_A = R_W_A.T @ R_W_G @ omega_G
     return p_W_A, v_W_A, R_W_A, thrust, omega_A
 
@@ -214,8 +214,8 @@ class Simulator:
         R_G_W = ugv.R_W_G.T
         w, al = ugv.omega_G, ugv.alpha_G
         # eq. (1.3) solved for a_G_A
-        a_G_A = (R_G_W @ (uav.a_W_A - ugv.a_W_G) - 2.0 * cross3(w, v_G_A)
-                 - cross3(al, p_G_A) - cross3(w, cross3(w, p_G_A)))
+        a_G_A = (R_G_W @ (uav.a_W_A - ugv.a_W_G) - 2.0 * cross(w, v_G_A)
+                 - cross(al, p_G_A) - cross(w, cross(w, p_G_A)))
         return Truth(t=t, ugv=ugv, uav=uav, p_G_A=p_G_A, v_G_A=v_G_A, a_G_A=a_G_A,
                      q_G_A=q_G_A, R_G_A=R_G_A, omega_G=w, alpha_G=al, a_app_G=ugv.a_app_G,
                      u_G=R_G_W @ (uav.a_W_A - G_W))

@@ -8,6 +8,14 @@ from coni_tracker import frames
 RNG = np.random.default_rng(0)
 
 
+def test_cross_matches_numpy_for_single_and_broadcast_shapes():
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(size=(2, 7, 3))
+    for x, y in ((a[0], b[0]), (a, b), (a, b[0]), (a[0], b), (a[None], b[:, None])):
+        np.testing.assert_allclose(frames.cross(x, y), np.cross(x, y), atol=1e-14)
+    assert frames.cross([1, 0, 0], [0, 1, 0]).tolist() == [0.0, 0.0, 1.0]     # lists, ints
+
+
 def test_skew_is_cross_product_and_vee_inverts_it():
     a, b = RNG.normal(size=(2, 5, 3))
     np.testing.assert_allclose(np.einsum('nij,nj->ni', frames.skew(a), b), np.cross(a, b))

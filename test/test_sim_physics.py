@@ -77,9 +77,6 @@ def window_times(traj, t0, n=5, h=H):
 
 def test_fastmath_matches_numpy_and_scipy():
     rng = np.random.default_rng(1)
-    a, b = rng.normal(size=(2, 7, 3))
-    np.testing.assert_allclose(fastmath.cross(a, b), np.cross(a, b), atol=1e-14)
-    np.testing.assert_allclose(fastmath.cross3(a[0], b[0]), np.cross(a[0], b[0]), atol=1e-14)
     qa, qb = rot_to_quat(Rotation.random(2, random_state=3).as_matrix())
     np.testing.assert_allclose(fastmath.quat_mul(qa, qb), quat_multiply(qa, qb), atol=1e-14)
     np.testing.assert_allclose(fastmath.quat_to_rot(qa), quat_to_rot(qa), atol=1e-14)
