@@ -3,7 +3,7 @@
 # Real vehicle over serial: url: /dev/ttyACM0,921600 (or a telemetry radio's /dev/ttyUSB0,57600).
 # Keep auto_offboard and auto_arm false on a real vehicle: switch to OFFBOARD from the RC or
 # the ground station once the bridge reports a live setpoint stream.
-# Calibrate hover_throttle with `coni-tracker-thrust-cal BAG` (README, "Thrust calibration").
+# Calibrate hover_throttle with `coni-tracker-thrust-cal BAG` (README, "Thrust model and calibration").
 # Every key is optional; `ros2 param describe` shows descriptions, units and ranges.
 
 mavlink_bridge:

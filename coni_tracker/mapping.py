@@ -1,8 +1,9 @@
 """MPC acceleration command in G -> collective thrust and FLU body rates (section 4.1).
 
 The thrust direction follows u_G; the heading follows the reference yaw in G. Body rates are
-an attitude-error law on SO(3) plus two feed-forwards: the platform rotation R_A_G omega_G that
-eq. (1.9) requires to hold a relative attitude, and the rate of the planned thrust direction.
+an attitude-error law on SO(3) plus the feed-forward of the platform rotation R_A_G omega_G
+that eq. (1.9) requires to hold a relative attitude and, optionally (`vehicle.plan_rate_ff`,
+off by default), the rate of the planned thrust direction.
 """
 from __future__ import annotations
 

@@ -9,7 +9,8 @@
 
 It mirrors PX4's offboard interface closely enough to test the whole MAVLink path without PX4
 (docs/px4_endpoint.md lists where it differs). Time is injected: every method takes `now` [s]
-(simulated time in lockstep, wall time otherwise); HEARTBEAT carries no time, so `poll` may be
+(simulated time: sim_node passes it in either mode, coni-tracker-sitl realtime_factor x wall
+seconds); HEARTBEAT carries no time, so `poll` may be
 given a separate `wall` clock for its 1 Hz schedule.
 
 Frames: the autopilot's local frame is the simulator's world frame W (ENU) sent as NED; the

@@ -1,7 +1,8 @@
 """coni-tracker-sitl: a PX4 SITL stand-in, one simulated UAV behind a Px4Endpoint in real time.
 
     coni-tracker-sitl [--url udpout:127.0.0.1:14540] [--hover-throttle 0.5]
-                      [--scenario px4_handover] [--realtime-factor 1] [--loss-action hold]
+                      [--scenario px4_handover] [--realtime-factor 1] [--telemetry-rate 50]
+                      [--loss-action hold]
 
 A standalone process (no ROS) for the hybrid job (`coni-tracker-demo --mavlink URL`) when PX4
 SITL is not available: it integrates one `UavModel` (the scenario's `uav:` section) at its

@@ -4,8 +4,9 @@ Subscribes /uav/cmd/rate_thrust (geometry_msgs/TwistStamped: FLU body rates, mas
 collective thrust [m/s^2] in twist.linear.z) and forwards each valid setpoint at once as a
 SET_ATTITUDE_TARGET (`coni_tracker.px4.bridge`). Publishes:
   /uav/mavlink/odom    nav_msgs/Odometry: pose in the autopilot's local frame as ENU
-                       (`world_frame`), twist in the body frame FLU (`body_frame`), one per
-                       LOCAL_POSITION_NED with the latest ATTITUDE_QUATERNION; stamped on
+                       (`world_frame`), twist in the body frame FLU (`body_frame`), at most one
+                       per 10 ms poll: the newest LOCAL_POSITION_NED with the latest
+                       ATTITUDE_QUATERNION (none before the first one); stamped on
                        arrival (node clock: the autopilot's clock is not synchronised)
   /uav/mavlink/mode    std_msgs/String, latched: PX4 mode ('OFFBOARD', 'AUTO.LOITER', ...)
   /uav/mavlink/armed   std_msgs/Bool, latched
