@@ -234,3 +234,27 @@ def test_the_analyzer_reads_the_interface_topics():
     names = {v for k, v in vars(interface).items() if k.isupper() and isinstance(v, str)}
     assert set(TOPICS.values()) <= names
     assert TOPICS['status'] == interface.MPC_STATUS and TOPICS['uav'] == interface.SIM_UAV_ODOM
+
+
+def test_a_run_that_did_not_keep_up_is_flagged():
+    """coni-tracker-analyze / -demo warn when ticks were missed or the simulator fell behind."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from coni_tracker.tools.analyze import run_warnings
+
+    def diag(**values):
+        st = DiagnosticStatus(name='coni_tracker: x',
+                              values=[KeyValue(key=k.replace('_', ' '), value=str(v))
+                                      for k, v in values.items()])
+        return DiagnosticArray(status=[st])
+
+    assert run_warnings(1000, 1000, [diag(missed_ticks=0, late_steps=0)]) == []
+    assert run_warnings(985, 1000, []) == []                # 98.5 % answered: fine
+    short = run_warnings(900, 1000, [])
+    assert '900 of 1000' in short[0] and 'lockstep' in short[-1]
+    # only each node's last diagnostics count (they are cumulative)
+    late = run_warnings(1000, 1000, [diag(missed_ticks=0, late_steps=3),
+                                     diag(missed_ticks=2, late_steps=5)])
+    assert late[0].startswith('mpc: 2 missed ticks, 5 steps taken late')
+    behind = run_warnings(1000, 1000, [diag(steps_behind_wall_clock=12)])
+    assert behind[0].startswith('sim: 12 steps behind')

@@ -174,6 +174,7 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
         'mode_fraction': {m: float(np.mean(modes == m)) for m in ('mpc', 'static_gravity',
                                                                   'hold')},
         'rejected_messages': _rejected(msgs.get(TOPICS['diagnostics'], [])),
+        'warnings': run_warnings(len(steps), n, msgs.get(TOPICS['diagnostics'], [])),
         'scenario': scenario.name, 'variant': cfg.variant, 'seed': scenario.seed,
         'noise_scale': scenario.noise.scale,
     })
@@ -181,22 +182,54 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
     return series, metrics, info
 
 
-def _rejected(diagnostics) -> int:
-    """Messages the nodes dropped as invalid, from each node's last /diagnostics."""
+def _last_values(diagnostics) -> dict[str, dict]:
+    """{status name: {key: value}} of each node's last /diagnostics."""
     last = {}
     for msg in diagnostics:
         for st in msg.status:
             last[st.name] = {kv.key: kv.value for kv in st.values}
+    return last
+
+
+def _int(values: dict, key: str) -> int:
+    try:
+        return int(values.get(key, 0))
+    except ValueError:
+        return 0
+
+
+MIN_TICK_FRACTION = 0.98
+"""Below this fraction of control ticks answered a run is flagged (the loop did not keep up)."""
+
+
+def run_warnings(steps: int, steps_expected: int, diagnostics) -> list[str]:
+    """Why the figures of a run may not mean what they say: the controller answered too few
+    ticks, or the nodes report missed or late ticks or a simulator behind the wall clock (real
+    time on a machine too slow for it)."""
+    out = []
+    if steps < MIN_TICK_FRACTION * steps_expected:
+        out.append(f'only {steps} of {steps_expected} control ticks have a setpoint '
+                   f'({100 * steps / max(steps_expected, 1):.0f} %)')
+    for values in _last_values(diagnostics).values():
+        missed, late = _int(values, 'missed ticks'), _int(values, 'late steps')
+        if missed or late:
+            out.append(f'mpc: {missed} missed ticks, {late} steps taken late (inputs not in '
+                       f'time)')
+        behind = _int(values, 'steps behind wall clock')
+        if behind:
+            out.append(f'sim: {behind} steps behind the wall clock (real time not kept)')
+    if out:
+        out.append('the loop did not keep up: use the lockstep mode or a lower '
+                   '--realtime-factor')
+    return out
+
+
+def _rejected(diagnostics) -> int:
+    """Messages the nodes dropped as invalid, from each node's last /diagnostics."""
+    last = _last_values(diagnostics)
     keys = ('rejected non-finite', 'rejected out-of-order', 'measurement dropped',
             'rejected relative states', 'rejected platform estimates', 'setpoints rejected')
-    total = 0
-    for values in last.values():
-        for key in keys:
-            try:
-                total += int(values.get(key, 0))
-            except ValueError:
-                pass
-    return total
+    return sum(_int(values, key) for values in last.values() for key in keys)
 
 
 def write_outputs(series: dict, metrics: dict, info: dict, out: Path) -> list[Path]:
@@ -223,6 +256,8 @@ def main(argv=None) -> int:
         return 2
     if args.out:
         write_outputs(series, metrics, info, args.out)
+    for line in metrics['warnings']:
+        print(f'coni-tracker-analyze: warning: {line}', file=sys.stderr)
     print(json.dumps(metrics))
     return 0
 

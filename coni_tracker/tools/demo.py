@@ -292,6 +292,8 @@ def main(argv=None) -> int:
           f"max {100 * metrics['max_error']:.2f} cm, violations "
           f"{100 * metrics['violations']:.1f} %, solve median {metrics['solve_ms']['median']:.2f}"
           f" ms; plots in {out}", file=sys.stderr)
+    for line in metrics['warnings']:
+        print(f'coni-tracker-demo: warning: {line}', file=sys.stderr)
     print(json.dumps(metrics))
     return 1 if failed else 0
 
