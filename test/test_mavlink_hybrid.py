@@ -19,6 +19,7 @@ import sys
 import time
 
 import pytest
+import yaml
 
 pytest.importorskip('rclpy')
 pytest.importorskip('pymavlink')
@@ -101,6 +102,16 @@ def test_tracking_after_the_take_off(hybrid):
     # the whole run includes the take-off from 1.5 m below the reference
     assert metrics['rmse'] < 1.0
     assert metrics['max_error'] <= 1.5 + 0.1
-    # the second half: airborne, over the UGV at rest and launching (measured here: ~9 cm at
-    # factor 0.25 with roll limit cycles; the lockstep MAVLink demo holds ~3 cm)
+    # the second half: airborne, over the UGV at rest and launching (measured here: 2.7 cm at
+    # factor 0.25 with the demo's default latency compensation of 0.05 s; without it ~9 cm)
     assert metrics['ss_rmse'] < 0.2
+    # no attitude limit cycle: without the compensation 43 % of the steps had a roll or pitch
+    # rate command at its limit, with it ~1 %
+    assert metrics['violations'] < 0.2
+
+
+def test_the_hybrid_job_compensates_loop_latency_by_default(hybrid):
+    out, _, _, demo_err = hybrid
+    assert 'controller.mpc.latency = 0.05 s' in demo_err
+    params = yaml.safe_load((out / 'params.yaml').read_text())
+    assert params['mpc']['ros__parameters']['controller']['mpc']['latency'] == 0.05

@@ -37,6 +37,12 @@ from coni_tracker.nodes import interface
 from coni_tracker.params import ConfigError
 from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
 
+HYBRID_LATENCY = 0.05
+"""Loop-latency compensation [s] of the hybrid job unless configured: 50 Hz telemetry, the
+bridge, sim_node and the MPC tick add 30-50 ms, and over-compensating by 10-20 ms costs far less
+than under-compensating (docs/design.md, "Loop latency")."""
+
+
 ONBOARD_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface.PREVIEW_TWIST,
                   interface.PREVIEW_ACCEL, interface.ESTIMATE_TWIST, interface.ESTIMATE_ACCEL,
                   interface.CONFIDENCE, interface.SETPOINT, interface.MPC_STATUS,
@@ -75,9 +81,23 @@ def build_parser() -> argparse.ArgumentParser:
                         'time); PX4 SITL: udpin:127.0.0.1:14540')
     p.add_argument('--takeoff-time', type=float, default=8.0,
                    help='--mavlink: seconds at rest prepended to the scenario for the take-off')
+    p.add_argument('--latency', type=float, metavar='S',
+                   help='controller.mpc.latency for this run [s] (default: the config\'s; with '
+                        f'--mavlink {HYBRID_LATENCY:g} when the config leaves it at 0)')
     p.add_argument('--land-timeout', type=float, default=30.0,
                    help='--mavlink: wall seconds to wait for the disarm after the landing')
     return p
+
+
+def loop_latency(args) -> float | None:
+    """The mpc.latency this run sets (None: the config's stands)."""
+    if args.latency is not None:
+        return float(args.latency)
+    if not args.mavlink:
+        return None
+    from coni_tracker.config import load_controller_config
+    configured = load_controller_config(args.config).mpc.latency if args.config else 0.0
+    return None if configured > 0.0 else HYBRID_LATENCY
 
 
 def demo_params(scenario_arg: str, scenario, args) -> dict:
@@ -118,6 +138,9 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
             bridge.update(hover_throttle_source='parameter',
                           hover_throttle=float(args.bridge_hover_throttle))
         params['mavlink_bridge'] = {'ros__parameters': bridge}
+    latency = loop_latency(args)
+    if latency is not None:
+        params['mpc']['ros__parameters']['controller'] = {'mpc': {'latency': latency}}
     return params
 
 
@@ -170,6 +193,8 @@ def main(argv=None) -> int:
         if args.config:
             from coni_tracker.config import load_controller_config
             load_controller_config(args.config)
+        if args.latency is not None and not 0.0 <= args.latency <= 0.2:
+            raise ConfigError(f'--latency {args.latency}: must lie in [0, 0.2] s')
     except ConfigError as exc:
         print(f'coni-tracker-demo: error: {exc}', file=sys.stderr)
         return 2
@@ -193,6 +218,10 @@ def main(argv=None) -> int:
     params_path = out / 'params.yaml'
     params_path.write_text(yaml.safe_dump(demo_params(scenario_arg, scenario, args),
                                           sort_keys=False))
+    latency = loop_latency(args)
+    if latency is not None:
+        print(f'coni-tracker-demo: loop-latency compensation controller.mpc.latency = '
+              f'{latency:g} s', file=sys.stderr)
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     domain = pick_domain(args.domain_id)
