@@ -158,3 +158,19 @@ def test_realtime_mode_tracks_when_the_machine_keeps_up(tmp_path):
     metrics = json.loads(proc.stdout.strip().splitlines()[-1])
     assert metrics['steps'] >= 0.98 * metrics['steps_expected']
     assert metrics['rmse'] < RMSE_BOUND
+
+
+def test_composed_onboard_process_tracks_within_the_bound(tmp_path):
+    """--composed: the three onboard nodes in one process (composed_node --no-sim), lockstep."""
+    duration = 4.0
+    proc = subprocess.run(
+        [sys.executable, '-m', 'coni_tracker.tools.demo', '--scenario', 'high_dynamic',
+         '--duration', str(duration), '--out', str(tmp_path), '--quiet', '--composed'],
+        capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads(proc.stdout.strip().splitlines()[-1])
+    recorded = json.loads((tmp_path / 'recorded.json').read_text())
+    assert recorded['exit_codes'] == {'onboard': 0, 'sim': 0}
+    assert metrics['steps'] == metrics['steps_expected'] == round(duration / 0.01)
+    assert metrics['warnings'] == []
+    assert metrics['rmse'] < RMSE_BOUND

@@ -37,6 +37,9 @@ from coni_tracker.nodes import interface
 from coni_tracker.params import ConfigError
 from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
 
+COMPOSED = 'onboard'
+"""Process name of the three onboard nodes under --composed (its log: logs/onboard.log)."""
+
 HYBRID_LATENCY = 0.05
 """Loop-latency compensation [s] of the hybrid job unless configured: 50 Hz telemetry, the
 bridge, sim_node and the MPC tick add 30-50 ms, and over-compensating by 10-20 ms costs far less
@@ -84,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--latency', type=float, metavar='S',
                    help='controller.mpc.latency for this run [s] (default: the config\'s; with '
                         f'--mavlink {HYBRID_LATENCY:g} when the config leaves it at 0)')
+    p.add_argument('--composed', action='store_true',
+                   help='run the three onboard nodes in one process (composed_node --no-sim): '
+                        'less CPU, for small machines')
     p.add_argument('--land-timeout', type=float, default=30.0,
                    help='--mavlink: wall seconds to wait for the disarm after the landing')
     return p
@@ -203,9 +209,9 @@ def main(argv=None) -> int:
     bag = out / 'bag'
     _clean_bag_dir(bag)
     scenario_arg = args.scenario
-    nodes = ONBOARD
+    nodes = (COMPOSED,) if args.composed else ONBOARD
     if args.mavlink or args.uav_link == 'mavlink':
-        nodes = (*ONBOARD, 'mavlink_bridge')
+        nodes = (*nodes, 'mavlink_bridge')
     if args.mavlink:
         if args.mode != 'realtime':
             print('coni-tracker-demo: --mavlink flies a real autopilot: real-time mode',
@@ -260,7 +266,11 @@ def main(argv=None) -> int:
     status = 'ok'
     try:
         for name in nodes:
-            group.start(name, ros_args)
+            if name == COMPOSED:
+                group.start(name, ros_args, module='coni_tracker.nodes.composed',
+                            args=('--no-sim',))
+            else:
+                group.start(name, ros_args)
         while not recorder.subscribed(ONBOARD_TOPICS):
             spin_for(executor, 0.1)
             _check_children(group, nodes)
