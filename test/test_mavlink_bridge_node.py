@@ -38,12 +38,6 @@ ROOT = Path(__file__).resolve().parents[1]
 ros_support.isolate()
 
 
-@pytest.fixture
-def ctx():
-    with ros_support.ros_context() as c:
-        yield c
-
-
 def make(ctx, **overrides):
     return MavlinkBridgeNode(context=ctx, parameter_overrides=[
         Parameter(k, value=v) for k, v in overrides.items()])
