@@ -2,8 +2,8 @@
 
 At the sizes of the simulator loop (single vectors) the broadcasting helpers of
 `coni_tracker.frames` cost several microseconds each in call overhead; these do the same
-arithmetic directly (the cross product is `coni_tracker.frames.cross`). The tests check them
-against numpy / scipy.
+arithmetic directly (the cross product and single-rotation conversions are in
+`coni_tracker.frames`). The tests check them against numpy / scipy.
 """
 from __future__ import annotations
 
@@ -25,15 +25,6 @@ def quat_conj(q) -> np.ndarray:
     return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_to_rot(q) -> np.ndarray:
-    """Rotation matrix of a single unit [w, x, y, z] quaternion."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def rotvec_to_quat(rotvec) -> np.ndarray:
     """[w, x, y, z] of the rotation vector (axis * angle), (..., 3) -> (..., 4)."""
     rotvec = np.asarray(rotvec, dtype=float)
@@ -45,4 +36,4 @@ def rotvec_to_quat(rotvec) -> np.ndarray:
     return np.concatenate([np.cos(half), k * rotvec], axis=-1)
 
 
-__all__ = ['quat_conj', 'quat_mul', 'quat_to_rot', 'rotvec_to_quat']
+__all__ = ['quat_conj', 'quat_mul', 'rotvec_to_quat']

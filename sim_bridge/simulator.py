@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coni_tracker.frames import G_W, cross, rot_to_quat
+from coni_tracker.frames import G_W, cross, quat_to_rot, rot_to_quat
 from coni_tracker.types import ImuSample, RelativeState, Setpoint
-from sim_bridge.fastmath import quat_conj, quat_mul, quat_to_rot
+from sim_bridge.fastmath import quat_conj, quat_mul
 from sim_bridge.scenario import Scenario
 from sim_bridge.sensors import ImuSensor, RelativeSensor, noise_streams, relative_from_world
 from sim_bridge.uav import UavModel, UavTruth

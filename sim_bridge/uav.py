@@ -21,8 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coni_tracker.frames import GRAVITY
-from sim_bridge.fastmath import quat_to_rot
+from coni_tracker.frames import GRAVITY, quat_to_rot
 
 
 @dataclass(frozen=True)

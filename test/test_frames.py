@@ -29,6 +29,26 @@ def test_quaternion_matrix_round_trip_matches_scipy():
     np.testing.assert_allclose(frames.quat_to_rot(q), r.as_matrix(), atol=1e-12)
 
 
+def test_single_rotation_paths_match_scipy_including_half_turns():
+    """quat_to_rot / rot_to_quat write out the single case; it must equal scipy's batch path."""
+    half_turns = [np.diag(d) for d in ([1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0])]
+    near = [Rotation.from_rotvec(a * np.pi * (1 - 1e-9)).as_matrix()
+            for a in np.eye(3)] + [Rotation.from_rotvec(np.ones(3) / np.sqrt(3) * np.pi)
+                                   .as_matrix()]
+    R = np.concatenate([Rotation.random(300, random_state=5).as_matrix(),
+                        [np.eye(3), *half_turns, *near]])
+    q_batch = frames.rot_to_quat(R)
+    for Ri, qi in zip(R, q_batch, strict=True):
+        q = frames.rot_to_quat(Ri)
+        assert q[0] >= 0.0 and np.linalg.norm(q) == pytest.approx(1.0)
+        if qi[0] > 1e-6:                     # w = 0: q and -q are both valid
+            np.testing.assert_allclose(q, qi, atol=1e-12)
+        np.testing.assert_allclose(frames.quat_to_rot(q), Ri, atol=1e-12)
+    q = np.array([2.0, 0.1, -0.4, 0.3])       # not unit: both paths normalise
+    np.testing.assert_allclose(frames.quat_to_rot(q), frames.quat_to_rot(q[None])[0],
+                               atol=1e-15)
+
+
 def test_hamilton_product_composes_rotations():
     ra, rb = Rotation.random(2, random_state=2)
     qa, qb = frames.rot_to_quat(ra.as_matrix()), frames.rot_to_quat(rb.as_matrix())

@@ -79,7 +79,6 @@ def test_fastmath_matches_numpy_and_scipy():
     rng = np.random.default_rng(1)
     qa, qb = rot_to_quat(Rotation.random(2, random_state=3).as_matrix())
     np.testing.assert_allclose(fastmath.quat_mul(qa, qb), quat_multiply(qa, qb), atol=1e-14)
-    np.testing.assert_allclose(fastmath.quat_to_rot(qa), quat_to_rot(qa), atol=1e-14)
     rv = rng.normal(size=(5, 3))
     expect = rot_to_quat(Rotation.from_rotvec(rv).as_matrix())
     got = fastmath.rotvec_to_quat(rv)
