@@ -216,7 +216,6 @@ class PlatformUkf:
         self.cfg = cfg
         self.r_G = np.asarray(lever_arm_G, dtype=float).reshape(3)
         self.lever_arm_in_ukf = bool(lever_arm_in_ukf)
-        self._r = tuple(float(v) for v in self.r_G)
         self.dt_nominal = 1.0 / cfg.nominal_rate_hz
         if alpha_cutoff_hz is None:
             alpha_cutoff_hz = PreprocessConfig().alpha_cutoff_hz
@@ -314,18 +313,11 @@ class PlatformUkf:
     def _hx(self, X) -> np.ndarray:
         """h(x) for a (k, 9) batch of states (the sigma points) -> (k, m): eq. (2.3) (H = I),
         or the lever-arm model at the IMU (Fig. 2): f_imu_G = a_app + alpha x r_G +
-        omega x (omega x r_G) (written out per component: np.cross is slow on short rows)."""
+        omega x (omega x r_G), the preprocessor's `compensation`."""
         if not self.lever_arm_in_ukf:
             return X if self._alpha_row else X[:, [0, 1, 2, 6, 7, 8]]
-        w0, w1, w2, e0, e1, e2, a0, a1, a2 = X.T        # views: no in-place operations below
-        r0, r1, r2 = self._r
-        t0, t1, t2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
-        a0 = a0 + (e1 * r2 - e2 * r1 + w1 * t2 - w2 * t1)
-        a1 = a1 + (e2 * r0 - e0 * r2 + w2 * t0 - w0 * t2)
-        a2 = a2 + (e0 * r1 - e1 * r0 + w0 * t1 - w1 * t0)
-        if self._alpha_row:
-            return np.column_stack([w0, w1, w2, e0, e1, e2, a0, a1, a2])
-        return np.column_stack([w0, w1, w2, a0, a1, a2])
+        f_imu = X[:, 6:9] + compensation(X[:, 0:3], X[:, 3:6], self.r_G)
+        return np.concatenate([X[:, 0:6] if self._alpha_row else X[:, 0:3], f_imu], axis=1)
 
     def _z(self, meas: PlatformMeasurement) -> np.ndarray:
         acc = meas.f_imu_G if self.lever_arm_in_ukf else meas.a_app_G
