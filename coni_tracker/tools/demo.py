@@ -106,8 +106,9 @@ def loop_latency(args) -> float | None:
     return None if configured > 0.0 else HYBRID_LATENCY
 
 
-def demo_params(scenario_arg: str, scenario, args) -> dict:
-    """The ROS parameters of one demo run (the simulator's geometry for the controller)."""
+def demo_params(scenario_arg: str, scenario, args, latency: float | None = None) -> dict:
+    """The ROS parameters of one demo run (the simulator's geometry for the controller;
+    `latency`: the mpc.latency to set, see `loop_latency`)."""
     config_file = str(args.config.resolve()) if args.config else ''
     lockstep = args.mode == 'lockstep'
     ref = scenario.reference
@@ -144,7 +145,6 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
             bridge.update(hover_throttle_source='parameter',
                           hover_throttle=float(args.bridge_hover_throttle))
         params['mavlink_bridge'] = {'ros__parameters': bridge}
-    latency = loop_latency(args)
     if latency is not None:
         params['mpc']['ros__parameters']['controller'] = {'mpc': {'latency': latency}}
     return params
@@ -221,10 +221,10 @@ def main(argv=None) -> int:
         path.write_text(yaml.safe_dump(with_takeoff(scenario, args.takeoff_time),
                                        sort_keys=False))
         scenario, scenario_arg = load_scenario(path), str(path.resolve())
-    params_path = out / 'params.yaml'
-    params_path.write_text(yaml.safe_dump(demo_params(scenario_arg, scenario, args),
-                                          sort_keys=False))
     latency = loop_latency(args)
+    params_path = out / 'params.yaml'
+    params_path.write_text(yaml.safe_dump(demo_params(scenario_arg, scenario, args, latency),
+                                          sort_keys=False))
     if latency is not None:
         print(f'coni-tracker-demo: loop-latency compensation controller.mpc.latency = '
               f'{latency:g} s', file=sys.stderr)
