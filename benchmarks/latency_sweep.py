@@ -1,14 +1,16 @@
 """Benchmark: tracking versus loop latency, in closed loop against the simulator.
 
     python benchmarks/latency_sweep.py [--scenario high_dynamic px4_handover]
-        [--latency-ms 0 10 20 30 40 60] [--split 0.5] [--compensate] [--set KEY=VALUE]
+        [--latency-ms 0 10 20 30 40 60] [--split 0.5] [--compensate [--extra-ms E]]
+        [--relative-rate HZ] [--set KEY=VALUE]
 
 A total latency L is split between the relative-state delivery (`relative.latency` = split L)
 and the actuation (`uav.command_latency` = (1 - split) L), both modelled in world truth by the
-simulator. `--compensate` tells the controller the true total (`mpc.latency` = L). Prints one
-row per scenario and latency: RMSE, max error, violation fraction (clipped setpoints, solver
-fallbacks, tilt beyond the limit) and the fraction of steps whose roll or pitch rate command
-sits at the rate limit (bang-bang attitude control when it is large).
+simulator. `--compensate` tells the controller the true total (`mpc.latency` = L), plus
+`--extra-ms`; `--relative-rate` sets the relative-state sample rate (PX4 telemetry: ~50 Hz).
+Prints one row per scenario and latency: RMSE, max error, violation fraction (clipped
+setpoints, solver fallbacks, tilt beyond the limit) and the fraction of steps whose roll or
+pitch rate command sits at the rate limit (bang-bang attitude control when it is large).
 """
 from __future__ import annotations
 
@@ -22,18 +24,20 @@ from coni_tracker.runtime import limit_blas_threads
 
 def run_point(job):
     """One closed-loop run -> (scenario, latency_ms, metrics dict with rate_sat)."""
-    scenario_name, latency_ms, split, compensate, overrides = job
+    scenario_name, latency_ms, split, compensate, extra_ms, relative_rate, overrides = job
     limit_blas_threads()
     from coni_tracker.config import load_controller_config
     from sim_bridge.closed_loop import run_closed_loop
     from sim_bridge.scenario import load_scenario
 
     L = 1e-3 * latency_ms
-    scenario = load_scenario(scenario_name, {'relative.latency': split * L,
-                                             'uav.command_latency': (1.0 - split) * L})
+    sc_over = {'relative.latency': split * L, 'uav.command_latency': (1.0 - split) * L}
+    if relative_rate is not None:
+        sc_over['relative.rate'] = relative_rate
+    scenario = load_scenario(scenario_name, sc_over)
     over = dict(overrides)
     if compensate:
-        over['mpc.latency'] = L
+        over['mpc.latency'] = L + 1e-3 * extra_ms
     cfg = load_controller_config(overrides=over)
     r = run_closed_loop(scenario, cfg)
     rates = np.abs(r.series['rates'][:, :2])
@@ -51,6 +55,10 @@ def main() -> None:
                    help='fraction of the latency on the measurement side (rest: actuation)')
     p.add_argument('--compensate', action='store_true',
                    help='set the controller\'s mpc.latency to the true total')
+    p.add_argument('--extra-ms', type=float, default=0.0,
+                   help='with --compensate: add this to mpc.latency [ms]')
+    p.add_argument('--relative-rate', type=float,
+                   help='relative-state sample rate [Hz] (default: the scenario\'s)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='controller override (repeatable)')
     p.add_argument('--jobs', type=int, default=2)
@@ -59,13 +67,15 @@ def main() -> None:
     for item in args.set:
         key, _, value = item.partition('=')
         overrides.append((key.strip(), yaml.safe_load(value)))
-    jobs = [(s, lat, args.split, args.compensate, tuple(overrides))
+    jobs = [(s, lat, args.split, args.compensate, args.extra_ms, args.relative_rate,
+             tuple(overrides))
             for s in args.scenario for lat in args.latency_ms]
     with ProcessPoolExecutor(args.jobs) as pool:
         results = list(pool.map(run_point, jobs))
     label = ' '.join(args.set) or 'default config'
     print(f'# {label}; split {args.split:g} measurement / {1 - args.split:g} actuation; '
-          f'compensated: {args.compensate}')
+          f'compensated: {args.compensate} (+{args.extra_ms:g} ms); relative rate: '
+          f'{args.relative_rate or "scenario"}')
     print(f'{"scenario":<14} {"L [ms]":>6} {"RMSE [cm]":>9} {"max [cm]":>8} '
           f'{"viol":>6} {"rate sat":>8}')
     for name, lat, m in results:
