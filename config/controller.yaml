@@ -16,6 +16,7 @@ ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
   sigma_alpha_auto: true  # derive the alpha_meas noise from the gyro noise, the sample rate and the derivative cutoff
   sigma_a: 0.12  # apparent acceleration noise std (5.1.1) [m/s^2] range [0.0001, 10.0]
   use_alpha_meas: true  # alpha_meas row in z (eq. 2.1). It is a function of the gyro history: at the auto std it changes the estimate by <2%, at 0.2 it ruins it; it is needed with lever_arm_in=preprocessor (R cross term)
+  update_on_ticks: true  # one filter update per control tick (mpc.dt) on the mean of the measurements since the last one, as the paper's 100 Hz UKF (half the cost at 200 Hz; a_app RMSE 0.240 -> 0.237 m/s^2 on high_dynamic); false: one per measurement. Set it false with lever_arm_in ukf (0.235 -> 0.251 with it)
   nominal_rate_hz: 200.0  # IMU rate the per-step q_* refer to; Q scales with dt [Hz] range [1.0, 5000.0]
   reset_gap_s: 1.0  # a measurement gap longer than this re-initialises the filter [s] range [0.01, 100.0]
   adaptive_noise: true  # rescale R by the gyro / accelerometer noise measured online (second differences)
@@ -86,6 +87,7 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   platform_timeout: 0.2  # older platform estimates fall back to static gravity [s] range [0.01, 10.0]
   state_timeout: 0.1  # older relative states give a hold setpoint (hover, no rates) [s] range [0.01, 10.0]
   latency: 0.0  # known total loop latency to compensate (relative-state age plus setpoint-to-actuation delay), rounded to whole periods dt: the relative state and attitude are predicted forward over the setpoints still in flight (coni_tracker/latency.py); 0: off [s] range [0.0, 0.2]
+  direct_solve: true  # when the unconstrained optimum (one Cholesky solve) satisfies every constraint it is the QP's exact solution and OSQP is skipped; off: OSQP every step
   max_iter: 400  # OSQP iteration limit range [10, 100000]
   eps_abs: 0.0001  # OSQP absolute tolerance range [1e-09, 1.0]
   eps_rel: 0.0001  # OSQP relative tolerance range [1e-09, 1.0]

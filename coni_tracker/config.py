@@ -54,6 +54,12 @@ class UkfConfig:
                                              'the gyro history: at the auto std it changes the '
                                              'estimate by <2%, at 0.2 it ruins it; it is needed '
                                              'with lever_arm_in=preprocessor (R cross term)')
+    update_on_ticks: bool = param(True, doc='one filter update per control tick (mpc.dt) on the '
+                                             'mean of the measurements since the last one, as '
+                                             'the paper\'s 100 Hz UKF (half the cost at 200 Hz; '
+                                             'a_app RMSE 0.240 -> 0.237 m/s^2 on high_dynamic); '
+                                             'false: one per measurement. Set it false with '
+                                             'lever_arm_in ukf (0.235 -> 0.251 with it)')
     nominal_rate_hz: float = param(200.0, 1.0, 5000.0, 'Hz',
                                    'IMU rate the per-step q_* refer to; Q scales with dt')
     reset_gap_s: float = param(1.0, 0.01, 100.0, 's',
@@ -183,6 +189,9 @@ class MpcConfig:
                            'setpoint-to-actuation delay), rounded to whole periods dt: the '
                            'relative state and attitude are predicted forward over the '
                            'setpoints still in flight (coni_tracker/latency.py); 0: off')
+    direct_solve: bool = param(True, doc='when the unconstrained optimum (one Cholesky solve) '
+                                         'satisfies every constraint it is the QP\'s exact '
+                                         'solution and OSQP is skipped; off: OSQP every step')
     max_iter: int = param(400, 10, 100000, '', 'OSQP iteration limit')
     eps_abs: float = param(1e-4, 1e-9, 1.0, '', 'OSQP absolute tolerance')
     eps_rel: float = param(1e-4, 1e-9, 1.0, '', 'OSQP relative tolerance')

@@ -8,8 +8,10 @@ State x = [p_G_A, v_G_A] (6), input u = thrust acceleration in G (3), eq. (3.1):
 
 The terms linear in p and v (centrifugal, Euler, Coriolis; eq. 3.2-3.3) live in the model
 matrices, the apparent acceleration and the disturbance estimate in the affine term. The
-problem is condensed over the Nc distinct inputs (inputs held after Nc) and solved by OSQP,
-set up once: each step updates only P's values and the q, l, u vectors.
+problem is condensed over the Nc distinct inputs (inputs held after Nc). When the unconstrained
+minimiser of the condensed cost satisfies every constraint it is the exact QP solution (the
+problem is convex) and costs one Cholesky solve; otherwise (or with mpc.direct_solve off) OSQP,
+set up once, solves it: each such step updates only P's values and the q, l, u vectors.
 """
 from __future__ import annotations
 
@@ -19,12 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 from scipy import sparse
+from scipy.linalg import lapack
 
 from coni_tracker.config import MpcConfig, SchedulingConfig, VehicleConfig
 from coni_tracker.frames import E3, GRAVITY, skew
 from coni_tracker.scheduling import Weights
 
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
+DIRECT = 'solved directly (no constraint active)'
 
 
 @dataclass(frozen=True)
@@ -102,7 +106,8 @@ def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MpcSolution:
-    """One step's result: the first two inputs, the predicted states and the solver report."""
+    """One step's result: the first two inputs, the predicted states and the solver report
+    (status `DIRECT` and 0 iterations when no constraint was active and OSQP was skipped)."""
     u0: np.ndarray
     u1: np.ndarray
     x_pred: np.ndarray
@@ -148,6 +153,7 @@ class LtvMpc:
         self._u_prev: np.ndarray | None = None
         self.stage0: tuple | None = None     # (A_0, B_0, c_0) of the last solve
         self.solves = 0
+        self.direct_solves = 0
         self.fallbacks = 0
 
     def _constraint_matrix(self) -> sparse.csc_matrix:
@@ -223,6 +229,37 @@ class LtvMpc:
         f[nf:] = (C.transpose(0, 2, 1) @ g[h:, :, None]).sum(axis=0)[:, 0]
         return H, f
 
+    def _direct(self, H, f, lo, hi) -> np.ndarray | None:
+        """argmin U'HU + 2f'U = -H^-1 f if it satisfies every constraint (then it is the QP's
+        solution), else None. H is positive definite (R > 0); a failed factorisation is None."""
+        U, info = lapack.dposv(H, -f)[1:]
+        if info != 0 or not np.all(np.isfinite(U)):
+            return None
+        nu = self.nu
+        Uc = U.reshape(self.Nc, 3)
+        inside = (np.all(U >= lo[:nu]) and np.all(U <= hi[:nu])
+                  and np.all(np.abs(Uc[:, :2]) <= self.tan_tilt * Uc[:, 2:3]))
+        return U if inside else None
+
+    def _osqp(self, H, f, lo, hi, u_ref):
+        """OSQP on the cost normalised by the mean of H's diagonal, warm started from the
+        shifted previous solution. Returns (U, status, iterations, ok); when not ok, U is that
+        shifted solution (or u_ref) clipped to the box."""
+        scale = 1.0 / (float(H.trace()) / self.nu)
+        self._solver.update(Px=(2.0 * scale) * H.ravel()[self._triu_flat], q=(2.0 * scale) * f,
+                            l=lo, u=hi)
+        shifted = (np.concatenate([self._u_prev[3:], self._u_prev[-3:]])
+                   if self._u_prev is not None else None)
+        if shifted is not None:
+            self._solver.warm_start(x=shifted)
+        res = self._solver.solve(raise_error=False)
+        U = res.x
+        ok = res.info.status_val == _SOLVED and U is not None and bool(np.all(np.isfinite(U)))
+        if not ok:
+            base = shifted if shifted is not None else u_ref[:self.Nc].ravel()
+            U = np.clip(base, lo[:self.nu], hi[:self.nu])
+        return U, res.info.status, int(res.info.iter), ok
+
     def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
               ) -> MpcSolution:
         """One receding-horizon step from relative state x0 = [p, v] towards [p_ref, 0]."""
@@ -243,27 +280,20 @@ class LtvMpc:
         u_ref_sum = u_ref[:self.Nc].copy()
         u_ref_sum[-1] = u_ref[self.Nc - 1:].sum(axis=0)
         f -= (u_ref_sum * r).ravel()
-        scale = 1.0 / (float(diag.sum()) / self.nu)   # 1 / mean of H's diagonal
         lo, hi = self._bounds(u_ref[:self.Nc].copy(), tighten)
-        self._solver.update(Px=(2.0 * scale) * H.ravel()[self._triu_flat], q=(2.0 * scale) * f,
-                            l=lo, u=hi)
-        if self._u_prev is not None:
-            shifted = np.concatenate([self._u_prev[3:], self._u_prev[-3:]])
-            self._solver.warm_start(x=shifted)
-        res = self._solver.solve(raise_error=False)
+        U = self._direct(H, f, lo, hi) if cfg.direct_solve else None
+        direct = U is not None
+        if direct:
+            status, iterations, ok = DIRECT, 0, True
+        else:
+            U, status, iterations, ok = self._osqp(H, f, lo, hi, u_ref)
         self.solves += 1
-        status = res.info.status
-        U = res.x
-        ok = (res.info.status_val == _SOLVED and U is not None and np.all(np.isfinite(U)))
-        if not ok:
-            self.fallbacks += 1
-            base = (np.concatenate([self._u_prev[3:], self._u_prev[-3:]])
-                    if self._u_prev is not None else u_ref[:self.Nc].ravel())
-            U = np.clip(base, lo[:self.nu], hi[:self.nu])
+        self.direct_solves += direct
+        self.fallbacks += not ok
         self._u_prev = U.copy()
         Uc = U.reshape(self.Nc, 3)
         Yu = (Y @ Uc[self.stage_input][:, :, None])[:, :, 0]
         x_pred = (Psi @ (w + np.cumsum(Yu, axis=0))[:, :, None])[:, :, 0]
         return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(), x_pred=x_pred,
-                           status=status, iterations=int(res.info.iter),
+                           status=status, iterations=iterations,
                            solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok)

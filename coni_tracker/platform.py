@@ -21,7 +21,8 @@ class PlatformPipeline:
         self.cfg = cfg
         pre = cfg.preprocess
         self.preprocessor = ImuPreprocessor(pre)
-        self.ukf = PlatformUkf.from_config(pre, cfg.ukf) if cfg.use_ukf else None
+        self.ukf = (PlatformUkf.from_config(pre, cfg.ukf, tick=cfg.mpc.dt) if cfg.use_ukf
+                    else None)
         self.last: PlatformMeasurement | None = None
         u = cfg.ukf
         sigma_alpha = (alpha_meas_noise_std(u.sigma_omega, 1.0 / u.nominal_rate_hz,

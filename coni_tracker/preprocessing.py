@@ -28,8 +28,10 @@ def derivative_filter_coefficient(dt: float, cutoff_hz: float) -> float:
     return math.exp(-dt * 2.0 * math.pi * cutoff_hz)
 
 
-def alpha_meas_noise_std(sigma_omega: float, dt: float, cutoff_hz: float) -> float:
-    """Std of alpha_meas produced by white gyro noise (std sigma_omega, sample interval dt).
+def alpha_meas_noise_std(sigma_omega: float, dt: float, cutoff_hz: float,
+                         n_mean: int = 1) -> float:
+    """Std of alpha_meas produced by white gyro noise (std sigma_omega, sample interval dt),
+    or of the mean of n_mean consecutive alpha_meas (what a tick-batched UKF update sees).
 
     The filter of `ImuPreprocessor` is alpha_k = beta alpha_{k-1} + (1 - beta) d_k with
     d_k = (omega_k - omega_{k-1}) / dt. For white omega noise n_k its impulse response on n is
@@ -38,12 +40,22 @@ def alpha_meas_noise_std(sigma_omega: float, dt: float, cutoff_hz: float) -> flo
         var(alpha_meas) = c^2 sigma^2 (1 + (1-beta)^2 / (1 - beta^2))
                         = sigma^2 ((1 - beta) / dt)^2 * 2 / (1 + beta).
 
+    The mean of n_mean outputs has the impulse response convolved with a box of n_mean / n_mean
+    (summed numerically: consecutive alpha_meas are correlated, so it is not var / n_mean).
     The noise is far from independent of the gyro noise: corr(alpha_meas noise, omega noise at
     the same sample) = sqrt((1 + beta) / 2) (0.96 at 200 Hz, 6 Hz), and its spectrum vanishes
     at zero frequency (its running sum is a difference of gyro noise).
     """
     beta = derivative_filter_coefficient(dt, cutoff_hz)
-    return sigma_omega * (1.0 - beta) / dt * math.sqrt(2.0 / (1.0 + beta))
+    c = (1.0 - beta) / dt
+    if n_mean <= 1:
+        return sigma_omega * c * math.sqrt(2.0 / (1.0 + beta))
+    taps = n_mean + (math.ceil(math.log(1e-9) / math.log(beta)) if 0.0 < beta < 1.0 else 1)
+    h = np.empty(taps)
+    h[0] = c
+    h[1:] = -c * (1.0 - beta) * beta ** np.arange(taps - 1)
+    g = np.convolve(h, np.full(n_mean, 1.0 / n_mean))
+    return sigma_omega * math.sqrt(float(g @ g))
 
 
 class ImuPreprocessor:

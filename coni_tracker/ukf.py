@@ -113,6 +113,16 @@ def _upper_cholesky(M) -> np.ndarray:
     return S
 
 
+def closes_tick(t: float, tick: float, interval: float | None) -> bool:
+    """True if a measurement at t, `interval` after the previous one, is the last at or before
+    a control tick k * tick: a tick lies in [t, t + interval), less a quarter interval for
+    jitter. Unknown interval (None): True."""
+    if interval is None or not interval > 0.0:
+        return True
+    next_tick = math.ceil(t / tick - 1e-6) * tick
+    return next_tick < t + 0.75 * interval
+
+
 def confidence(P, gamma_p: float) -> float:
     """Eq. (2.11): c_ukf = 1 / (1 + tr(P) / gamma_p), in (0, 1]."""
     return 1.0 / (1.0 + float(np.trace(P)) / gamma_p)
@@ -125,6 +135,15 @@ def unscented_transform(sigmas, Wm, Wc, noise_cov) -> tuple[np.ndarray, np.ndarr
     x = Wm @ sigmas
     y = sigmas - x
     return x, (y.T * Wc) @ y + noise_cov
+
+
+def _mean(batch: list[PlatformMeasurement]) -> PlatformMeasurement:
+    """The mean of measurements, at their mean time."""
+    k = 1.0 / len(batch)
+    return PlatformMeasurement(
+        t=k * math.fsum(m.t for m in batch),
+        omega_G=k * sum(m.omega_G for m in batch), alpha_G=k * sum(m.alpha_G for m in batch),
+        a_app_G=k * sum(m.a_app_G for m in batch), f_imu_G=k * sum(m.f_imu_G for m in batch))
 
 
 class _SigmaPoints(MerweScaledSigmaPoints):
@@ -173,8 +192,16 @@ class _BatchedUkf(UnscentedKalmanFilter):
 class PlatformUkf:
     """UKF of the UGV's omega_G, alpha_G, a_app_G with an N-step preview for the MPC.
 
-    Process (eq. 2.4) over the actual interval between measurements, Q from
-    `process_noise` (per-step q_* at cfg.nominal_rate_hz, scaled exactly with dt).
+    Process (eq. 2.4) over the actual interval between updates, Q from `process_noise`
+    (per-step q_* at cfg.nominal_rate_hz, scaled exactly with dt).
+
+    Update rate: with update_period > 0 (`from_config`: the control period when
+    cfg.update_on_ticks) the measurements are collected and the filter updates once per tick,
+    on the last measurement at or before it (`closes_tick`), with the mean of the n collected
+    ones at their mean time and R for that mean (gyro and accelerometer variance / n, the
+    correlated alpha_meas by `alpha_meas_noise_std(n_mean=n)`). At 200 Hz and 100 Hz ticks
+    this halves the filter's cost for the same information; the paper's UKF runs at 100 Hz.
+    With update_period 0 every measurement is one update.
 
     Measurement (eqs. 2.1-2.3), rows chosen by the switches:
       * lever_arm_in_ukf False (paper): z = [omega_meas, alpha_meas, a_app_meas], h(x) = x
@@ -202,17 +229,23 @@ class PlatformUkf:
             sigma_alpha^2, sigma_a^2, plus the lever-arm cross block in the paper placement).
         sigma_alpha: alpha_meas std used in R (`alpha_meas_noise_std` when sigma_alpha_auto).
         r_G: (3,) IMU lever arm in G [m].
-        t: filter time [s] (time of x, P); t_meas: time of the last measurement.
-        updates, rejected, resets, repairs: counters (accepted measurements, refused ones,
+        t: filter time [s] (time of x, P); t_meas: time of the last accepted measurement.
+        update_period: tick of the batched updates [s]; 0: one update per measurement.
+        updates, filter_updates, rejected, resets, repairs: counters (accepted measurements,
+            filter updates (initialisations included), refused measurements,
             re-initialisations after a gap > reset_gap_s, nearest-SPD repairs of P).
         kf: the underlying filterpy `UnscentedKalmanFilter`.
     """
 
     def __init__(self, cfg: UkfConfig, lever_arm_G, lever_arm_in_ukf: bool = False, *,
-                 alpha_cutoff_hz: float | None = None):
+                 alpha_cutoff_hz: float | None = None, update_period: float = 0.0):
         """lever_arm_G: IMU position r_G [m] (the preprocessor's lever_arm); alpha_cutoff_hz:
         the preprocessor's derivative cutoff, for sigma_alpha_auto (default: the
-        `PreprocessConfig` default). `from_config` takes both from a PreprocessConfig."""
+        `PreprocessConfig` default). `from_config` takes both from a PreprocessConfig.
+        update_period: batch the updates on ticks of this period [s] (0: none)."""
+        if not (math.isfinite(update_period) and update_period >= 0.0):
+            raise ValueError(f'update_period must be >= 0 s, got {update_period}')
+        self.update_period = float(update_period)
         self.cfg = cfg
         self.r_G = np.asarray(lever_arm_G, dtype=float).reshape(3)
         self.lever_arm_in_ukf = bool(lever_arm_in_ukf)
@@ -221,7 +254,9 @@ class PlatformUkf:
             alpha_cutoff_hz = PreprocessConfig().alpha_cutoff_hz
         self.alpha_cutoff_hz = float(alpha_cutoff_hz)
         self._alpha_row = bool(cfg.use_alpha_meas)
-        R = self._measurement_noise(cfg.sigma_omega, cfg.sigma_a)
+        self._noise_std = (cfg.sigma_omega, cfg.sigma_a)    # per-sample gyro, accelerometer
+        self._R_of_n: dict[int, np.ndarray] = {}             # R for the mean of n samples
+        R = self._measurement_noise(1)
         self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
         self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
         self._factor: tuple | None = None    # (P, S): P symmetric SPD, S' S = P (upper S)
@@ -236,20 +271,35 @@ class PlatformUkf:
         self.t: float | None = None
         self.t_meas: float | None = None
         self.updates = 0
+        self.filter_updates = 0
         self.rejected = 0
         self.resets = 0
         self.repairs = 0
         self.steps_detected = 0
         self._smooth = None           # (t, steps, dt, (9,) smoothed preview)
+        self._batch: list[PlatformMeasurement] = []
 
-    def _measurement_noise(self, sigma_omega: float, sigma_a: float) -> np.ndarray:
-        """R for gyro and accelerometer stds; sets sigma_alpha (derived when auto)."""
+    def _measurement_noise(self, n: int) -> np.ndarray:
+        """R of the mean of n measurements at the current per-sample noise stds (cached);
+        sets sigma_alpha (per sample, derived when auto)."""
+        R = self._R_of_n.get(n)
+        if R is not None:
+            return R
         cfg = self.cfg
-        self.sigma_alpha = (alpha_meas_noise_std(sigma_omega, self.dt_nominal,
-                                                 self.alpha_cutoff_hz)
-                            if cfg.sigma_alpha_auto else cfg.sigma_alpha)
-        return measurement_noise(sigma_omega, self.sigma_alpha, sigma_a,
-                                 None if self.lever_arm_in_ukf else self.r_G, self._alpha_row)
+        sigma_omega, sigma_a = self._noise_std
+        if cfg.sigma_alpha_auto:
+            self.sigma_alpha = alpha_meas_noise_std(sigma_omega, self.dt_nominal,
+                                                    self.alpha_cutoff_hz)
+            sigma_alpha_n = alpha_meas_noise_std(sigma_omega, self.dt_nominal,
+                                                 self.alpha_cutoff_hz, n_mean=n)
+        else:
+            self.sigma_alpha = cfg.sigma_alpha
+            sigma_alpha_n = cfg.sigma_alpha / math.sqrt(n)
+        root_n = math.sqrt(n)
+        R = measurement_noise(sigma_omega / root_n, sigma_alpha_n, sigma_a / root_n,
+                              None if self.lever_arm_in_ukf else self.r_G, self._alpha_row)
+        self._R_of_n[n] = R
+        return R
 
     def _adapt_noise(self, meas: PlatformMeasurement) -> None:
         """Track the sensors' noise (`NoiseMonitor`) and rescale R every 20 samples.
@@ -262,8 +312,8 @@ class PlatformUkf:
             cfg = self.cfg
             s_w = self.gyro_noise.scale(cfg.sigma_omega)
             s_a = self.accel_noise.scale(cfg.sigma_a)
-            self.kf.R = self._measurement_noise(cfg.sigma_omega * math.sqrt(s_w),
-                                                cfg.sigma_a * math.sqrt(s_a))
+            self._noise_std = (cfg.sigma_omega * math.sqrt(s_w), cfg.sigma_a * math.sqrt(s_a))
+            self._R_of_n.clear()
 
     def _open_for_step(self, z: np.ndarray) -> None:
         """Let a_app follow a step (a UGV launching or braking) at once.
@@ -282,11 +332,14 @@ class PlatformUkf:
             self.steps_detected += 1
 
     @classmethod
-    def from_config(cls, preprocess: PreprocessConfig, cfg: UkfConfig) -> PlatformUkf:
+    def from_config(cls, preprocess: PreprocessConfig, cfg: UkfConfig,
+                    tick: float | None = None) -> PlatformUkf:
         """The UKF matching an `ImuPreprocessor(preprocess)`: its lever arm, its placement
-        switch (lever_arm_in) and its derivative cutoff."""
+        switch (lever_arm_in) and its derivative cutoff; updates batched on the control period
+        `tick` [s] when cfg.update_on_ticks (tick None: one update per measurement)."""
+        period = tick if (cfg.update_on_ticks and tick) else 0.0
         return cls(cfg, preprocess.lever_arm, preprocess.lever_arm_in == 'ukf',
-                   alpha_cutoff_hz=preprocess.alpha_cutoff_hz)
+                   alpha_cutoff_hz=preprocess.alpha_cutoff_hz, update_period=period)
 
     # -- textbook symbols ----------------------------------------------------------------
     @property
@@ -373,6 +426,8 @@ class PlatformUkf:
         self.kf.P = np.diag([s_w ** 2] * 3 + [s_al ** 2] * 3 + [s_a ** 2] * 3)
         self.t = self.t_meas = float(meas.t)
         self._smooth = None
+        self._batch = []
+        self.filter_updates += 1
 
     def predict(self, t: float) -> None:
         """Time update (eqs. 2.4, 2.8) from the filter time to t with Q(t - self.t); no-op if
@@ -390,10 +445,11 @@ class PlatformUkf:
         self.t = float(t)
 
     def update(self, meas: PlatformMeasurement) -> bool:
-        """Predict to meas.t, then measurement update (eq. 2.9). True if the measurement was
-        used. The first call (and the first after a gap > reset_gap_s) initialises the state.
-        Refused (counted in `rejected`): non-finite values, meas.t not after the last
-        measurement or before the filter time."""
+        """Take one measurement; True if it was accepted. It is one measurement update
+        (eq. 2.9, after the prediction to its time), or with update_period one of the batch
+        that the tick's last measurement updates with. The first call (and the first after a
+        gap > reset_gap_s) initialises the state. Refused (counted in `rejected`): non-finite
+        values, meas.t not after the last measurement or before the filter time."""
         vectors = (meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G)
         if not math.isfinite(meas.t) or not np.isfinite(vectors).all():
             self.rejected += 1
@@ -405,22 +461,33 @@ class PlatformUkf:
         if meas.t <= self.t_meas or meas.t < self.t:
             self.rejected += 1
             return False
-        if meas.t - self.t_meas > self.cfg.reset_gap_s:
+        interval = meas.t - self.t_meas
+        if interval > self.cfg.reset_gap_s:
             self.resets += 1
             self.initialise(meas)
             self.updates += 1
             return True
         if self.cfg.adaptive_noise:
             self._adapt_noise(meas)
+        self.t_meas = float(meas.t)
+        self.updates += 1
+        self._batch.append(meas)
+        if self.update_period > 0.0 and not closes_tick(meas.t, self.update_period, interval):
+            return True
+        batch, self._batch = self._batch, []
+        self._filter_update(batch[0] if len(batch) == 1 else _mean(batch), len(batch))
+        return True
+
+    def _filter_update(self, meas: PlatformMeasurement, n: int) -> None:
+        """Predict to meas.t and update with it as the mean of n measurements (eq. 2.9)."""
         self.predict(meas.t)
+        self.kf.R = self._measurement_noise(n)
         z = self._z(meas)
         if self.cfg.step_gate > 0.0:
             self._open_for_step(z)
         self.kf.update(z)
         self._ensure_spd()
-        self.t_meas = float(meas.t)
-        self.updates += 1
-        return True
+        self.filter_updates += 1
 
     # -- outputs -------------------------------------------------------------------------
     def confidence(self) -> float:

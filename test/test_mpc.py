@@ -5,7 +5,7 @@ from scipy.linalg import expm, solve_discrete_are
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.frames import E3, GRAVITY
-from coni_tracker.mpc import LtvMpc, discretize, platform_model
+from coni_tracker.mpc import DIRECT, LtvMpc, discretize, platform_model
 from coni_tracker.params import replace
 from coni_tracker.scheduling import GainScheduler
 from coni_tracker.types import PlatformEstimate
@@ -134,3 +134,26 @@ def test_unreachable_feed_forward_stays_feasible():
     assert not sol.fallback and np.all(np.isfinite(sol.u0))
     t = np.tan(CFG.vehicle.tilt_max)
     assert np.all(np.abs(sol.u0[:2]) <= t * sol.u0[2] + 1e-2)
+
+
+def test_direct_solve_is_the_qp_optimum_and_osqp_takes_over_when_a_constraint_binds():
+    """Inactive constraints: the one-Cholesky solution equals OSQP's at tight tolerance.
+    A large error saturates the tilt: the direct solution is refused and OSQP solves it."""
+    model = platform_model(_tile([0.2, -0.1, 1.0]), _tile([0, 0, 0.5]),
+                           _tile([0.5, 0.2, GRAVITY]), None, CFG.scheduling, True)
+    osqp_cfg = replace(CFG, **{'mpc.direct_solve': False, 'mpc.eps_abs': 1e-9,
+                               'mpc.eps_rel': 1e-9, 'mpc.max_iter': 100000})
+    x0, p_ref = np.array([1.05, -0.03, 1.48, 0.1, 0.0, -0.05]), np.array([1.0, 0.0, 1.5])
+    direct = LtvMpc(CFG.mpc, CFG.vehicle).solve(x0, p_ref, model, _weights())
+    exact = LtvMpc(osqp_cfg.mpc, osqp_cfg.vehicle).solve(x0, p_ref, model, _weights())
+    assert direct.status == DIRECT and direct.iterations == 0
+    assert exact.status != DIRECT and exact.iterations > 0
+    np.testing.assert_allclose(direct.u0, exact.u0, atol=1e-5)
+    np.testing.assert_allclose(direct.x_pred, exact.x_pred, atol=1e-6)
+
+    mpc = LtvMpc(CFG.mpc, CFG.vehicle)
+    far = mpc.solve(np.array([-4.0, 5.0, -2.0, 3, -3, 0]), p_ref, model, _weights())
+    assert far.status != DIRECT and far.iterations > 0 and not far.fallback
+    assert mpc.direct_solves == 0 and mpc.solves == 1
+    t = np.tan(CFG.vehicle.tilt_max)
+    assert np.max(np.abs(far.u0[:2])) > 0.9 * t * far.u0[2]

@@ -135,6 +135,10 @@ def test_alpha_meas_noise_std_formula_matches_empirical(rate, cutoff):
     gyro_noise = stack(meas, 'omega_G')[200:]
     predicted = alpha_meas_noise_std(SIGMA_GYRO, 1.0 / rate, cutoff)
     assert alpha.std(axis=0) == pytest.approx(np.full(3, predicted), rel=0.03)
+    for k in (2, 5):   # the mean of k consecutive values (a tick-batched UKF update)
+        means = alpha[: len(alpha) // k * k].reshape(-1, k, 3).mean(axis=1)
+        predicted = alpha_meas_noise_std(SIGMA_GYRO, 1.0 / rate, cutoff, n_mean=k)
+        assert means.std(axis=0) == pytest.approx(np.full(3, predicted), rel=0.04)
     # the alpha noise is nearly the same random variable as the latest gyro noise
     beta = derivative_filter_coefficient(1.0 / rate, cutoff)
     rho = np.corrcoef(alpha[:, 2], gyro_noise[:, 2])[0, 1]

@@ -10,7 +10,14 @@ from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.params import replace
 from coni_tracker.preprocessing import ImuPreprocessor, alpha_meas_noise_std
 from coni_tracker.types import ImuSample, PlatformMeasurement
-from coni_tracker.ukf import PlatformUkf, confidence, nearest_spd, process_noise, transition_matrix
+from coni_tracker.ukf import (
+    PlatformUkf,
+    closes_tick,
+    confidence,
+    nearest_spd,
+    process_noise,
+    transition_matrix,
+)
 
 RATE = 200.0
 SIGMA_GYRO = 0.15
@@ -295,3 +302,28 @@ def test_sigma_alpha_auto_and_the_weight_of_alpha_meas():
     paper = run_pipeline(truth, True, replace(UkfConfig(), sigma_alpha_auto=False))
     assert abs(auto['alpha'] - ignored['alpha']) < 0.05 * ignored['alpha']
     assert paper['alpha'] > 3.0 * auto['alpha']
+
+
+def test_tick_batched_updates_use_the_mean_at_the_mean_time():
+    """200 Hz measurements, 100 Hz ticks: one filter update per tick on the two samples'
+    mean, at their mean time, with R of the mean; the per-sample filter sees each one."""
+    cfg = UkfConfig()
+    batched = PlatformUkf(cfg, (0.0, 0.0, 0.0), update_period=0.01)
+    single = PlatformUkf(cfg, (0.0, 0.0, 0.0))
+    rng = np.random.default_rng(5)
+    for k in range(201):
+        m = measurement(k / RATE, omega=0.5 + SIGMA_GYRO * rng.standard_normal(3))
+        assert batched.update(m) and single.update(m)
+    assert batched.updates == single.updates == 201
+    assert single.filter_updates == 201 and batched.filter_updates == 101
+    assert batched.t == pytest.approx(1.0 - 0.5 / RATE)     # mean of the samples at 0.995, 1.0
+    assert batched.R[0, 0] == pytest.approx(single.R[0, 0] / 2)
+    np.testing.assert_allclose(batched.x[0:3], single.x[0:3], atol=0.03)
+    assert np.trace(batched.P[0:3, 0:3]) == pytest.approx(np.trace(single.P[0:3, 0:3]), rel=0.2)
+
+
+def test_closes_tick_finds_the_last_measurement_at_or_before_each_tick():
+    assert [closes_tick(k * 0.005, 0.01, 0.005) for k in range(1, 7)] == [False, True] * 3
+    assert closes_tick(0.0199, 0.01, 0.005) and not closes_tick(0.0201, 0.01, 0.005)
+    assert all(closes_tick(k * 0.02, 0.01, 0.02) for k in range(1, 5))   # IMU slower than ticks
+    assert closes_tick(0.123, 0.01, None)

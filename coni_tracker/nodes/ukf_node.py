@@ -2,8 +2,11 @@
 
 Subscribes the preprocessor's pair /ugv/platform/measured/{imu,accel} (paired by stamp).
 Publishes:
-  /ugv/platform/estimate/{twist,accel}  x_{k|k}, P_{k|k} per accepted measurement (stamp: the
-                                        measurement time; only when someone subscribes);
+  /ugv/platform/estimate/{twist,accel}  x_{k|k}, P_{k|k} after each filter update (stamp: the
+                                        filter time; only when someone subscribes): once per
+                                        control tick with ukf.update_on_ticks (the mean of
+                                        the tick's measurements, at their mean time), else
+                                        per accepted measurement;
   /ugv/platform/preview/{twist,accel}   the smoothed N_LA-step preview (eq. 2.10) the MPC
                                         uses (stamp: the previewed time t + N_LA dt), for the
                                         last measurement at or before each control tick
@@ -14,7 +17,6 @@ the UKF, variants no_ukf/mpc_only, estimate = preview = the raw measurement).
 """
 from __future__ import annotations
 
-import math
 import sys
 
 import numpy as np
@@ -42,6 +44,7 @@ from coni_tracker.nodes.conversions import (
     stamp_ns,
 )
 from coni_tracker.platform import PlatformPipeline
+from coni_tracker.ukf import closes_tick
 
 MAX_PENDING = 16
 """Unpaired half-measurements kept while waiting for the other half (then dropped)."""
@@ -130,13 +133,15 @@ class UkfNode(DiagnosedNode):
                                       throttle_duration_sec=5.0)
             return
         ukf = self.pipeline.ukf
-        updates = ukf.updates if ukf is not None else 0
+        updates = (ukf.updates, ukf.filter_updates) if ukf is not None else (0, 0)
         self.pipeline.on_measurement(meas)
-        if ukf is not None and ukf.updates == updates:   # refused by the filter
+        if ukf is not None and ukf.updates == updates[0]:   # refused by the filter
             self.meas_in.drop()
             return
         self._last_t = meas.t
         self.meas_in.accept(meas.t)
+        if ukf is not None and ukf.filter_updates == updates[1]:   # batched for the tick
+            return
         # the preview's smoothing runs at the rate preview() is called: only when published
         publish_preview = not self.preview_on_ticks or self._serves_tick(meas.t)
         preview = self.pipeline.estimate() if publish_preview or ukf is None else None
@@ -158,14 +163,8 @@ class UkfNode(DiagnosedNode):
         self.published += 1
 
     def _serves_tick(self, t: float) -> bool:
-        """True if the measurement at t is the last one at or before a control tick k dt, i.e.
-        a tick lies in [t, t + period) (quarter-period tolerance for jitter)."""
-        period = self.meas_in.period
-        if period is None:
-            return True
-        dt = self.cfg.mpc.dt
-        next_tick = math.ceil(t / dt - 1e-6) * dt
-        return next_tick < t + 0.75 * period
+        """True if the measurement at t is the last one at or before a control tick k dt."""
+        return closes_tick(t, self.cfg.mpc.dt, self.meas_in.period)
 
     def diagnostics(self):
         now = self.now()
