@@ -7,26 +7,32 @@ off by default), the rate of the planned thrust direction.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from coni_tracker.config import VehicleConfig
-from coni_tracker.frames import cross, vee
 from coni_tracker.types import Setpoint
 
 
 def desired_attitude(u_G: np.ndarray, yaw_G: float) -> np.ndarray:
-    """R_G_Ad whose z axis is u_G / |u_G| and whose x axis heads along yaw_G (in G)."""
-    z = u_G / np.linalg.norm(u_G)
-    x_c = np.array([np.cos(yaw_G), np.sin(yaw_G), 0.0])
-    y = cross(z, x_c)
-    n = np.linalg.norm(y)
+    """R_G_Ad whose z axis is u_G / |u_G| and whose x axis heads along yaw_G (in G).
+
+    Scalar arithmetic on the three components (numpy's per-call cost dominates at length 3).
+    """
+    ux, uy, uz = (float(v) for v in u_G)
+    n = math.sqrt(ux * ux + uy * uy + uz * uz)
+    z0, z1, z2 = ux / n, uy / n, uz / n
+    c, s = math.cos(yaw_G), math.sin(yaw_G)
+    y0, y1, y2 = -z2 * s, z2 * c, z0 * s - z1 * c            # z x (cos, sin, 0)
+    n = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     if n < 1e-6:  # thrust along the heading: keep any orthogonal y
-        y = cross(z, [0.0, 1.0, 0.0])
-        n = np.linalg.norm(y)
-    y /= n
-    return np.column_stack([cross(y, z), y, z])
+        y0, y1, y2 = -z2, 0.0, z0                            # z x (0, 1, 0)
+        n = math.sqrt(y0 * y0 + y2 * y2)
+    y0, y1, y2 = y0 / n, y1 / n, y2 / n
+    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0   # y x z
+    return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
 
 
 @dataclass(frozen=True)
@@ -49,7 +55,8 @@ class SetpointMapper:
         """Thrust = u0 projected on the body z axis; rates = -K e_R + feed-forwards, clipped."""
         cfg = self.cfg
         R_d = desired_attitude(u0_G, yaw_G)
-        e_R = vee(R_d.T @ R_G_A - R_G_A.T @ R_d)          # = 0.5 (.)^vee, SO(3) error
+        M = R_d.T @ R_G_A                                  # e_R = 0.5 (M - M')^vee, on SO(3)
+        e_R = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
         rates = -self.k_att * e_R
         if cfg.platform_rate_ff:
             rates += R_G_A.T @ omega_G                    # eq. (1.9): follow the platform
@@ -60,11 +67,11 @@ class SetpointMapper:
             w_d = np.array([-R_d[:, 1] @ z_dot, R_d[:, 0] @ z_dot, 0.0])  # in the desired body
             rates += R_G_A.T @ R_d @ w_d
         thrust = float(u0_G @ R_G_A[:, 2])
-        thrust_c = float(np.clip(thrust, cfg.thrust_min, cfg.thrust_max))
-        rates_c = np.clip(rates, -self.rate_max, self.rate_max)
-        saturated = thrust_c != thrust or bool(np.any(rates_c != rates))
+        thrust_c = min(max(thrust, cfg.thrust_min), cfg.thrust_max)
+        rates_c = np.minimum(np.maximum(rates, -self.rate_max), self.rate_max)
+        saturated = thrust_c != thrust or not np.array_equal(rates_c, rates)
         return MappedSetpoint(Setpoint(t, thrust_c, rates_c), saturated,
-                              float(np.linalg.norm(e_R)))
+                              math.sqrt(float(e_R @ e_R)))
 
     def hold(self, t: float, hover_thrust: float) -> Setpoint:
         """Hover thrust and zero rates: what to send without a relative state."""

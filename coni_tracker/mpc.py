@@ -15,6 +15,7 @@ set up once, solves it: each such step updates only P's values and the q, l, u v
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -233,12 +234,12 @@ class LtvMpc:
         """argmin U'HU + 2f'U = -H^-1 f if it satisfies every constraint (then it is the QP's
         solution), else None. H is positive definite (R > 0); a failed factorisation is None."""
         U, info = lapack.dposv(H, -f)[1:]
-        if info != 0 or not np.all(np.isfinite(U)):
+        if info != 0 or not math.isfinite(float(U @ U)):
             return None
         nu = self.nu
         Uc = U.reshape(self.Nc, 3)
-        inside = (np.all(U >= lo[:nu]) and np.all(U <= hi[:nu])
-                  and np.all(np.abs(Uc[:, :2]) <= self.tan_tilt * Uc[:, 2:3]))
+        inside = (((U >= lo[:nu]) & (U <= hi[:nu])).all()
+                  and (np.abs(Uc[:, :2]) <= self.tan_tilt * Uc[:, 2:3]).all())
         return U if inside else None
 
     def _osqp(self, H, f, lo, hi, u_ref):

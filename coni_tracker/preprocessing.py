@@ -137,7 +137,7 @@ class ImuPreprocessor:
         t = float(sample.t)
         gyro = np.asarray(sample.gyro, dtype=float)
         accel = np.asarray(sample.accel, dtype=float)
-        if not (math.isfinite(t) and np.all(np.isfinite(gyro)) and np.all(np.isfinite(accel))):
+        if not (math.isfinite(t) and np.isfinite(gyro).all() and np.isfinite(accel).all()):
             self.rejected_nonfinite += 1
             return None
         if self.t is not None and t <= self.t:

@@ -11,6 +11,7 @@ weight, the DARE solution at the nominal point, come from a table over eta compu
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,11 @@ class Weights:
 
 def sigmoid(x: float) -> float:
     """Logistic function: smooth, monotone, Lipschitz (section 4.4)."""
-    return float(0.5 * (1.0 + np.tanh(0.5 * x)))
+    return 0.5 * (1.0 + math.tanh(0.5 * float(x)))
+
+
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(float(v @ v))
 
 
 def intensity(cfg: SchedulingConfig, est: PlatformEstimate, sigma_d: float,
@@ -49,9 +54,9 @@ def intensity(cfg: SchedulingConfig, est: PlatformEstimate, sigma_d: float,
     undefined; we read it as measurement noise above nominal. `activity` (our addition) is the
     recent fraction of clipped setpoints: saturation raises eta and softens the controller.
     """
-    return (cfg.kappa_omega * np.linalg.norm(est.omega_G)
-            + cfg.kappa_alpha * np.linalg.norm(est.alpha_G)
-            + cfg.kappa_a * np.linalg.norm(est.a_app_G - GRAVITY * E3)
+    return (cfg.kappa_omega * _norm(est.omega_G)
+            + cfg.kappa_alpha * _norm(est.alpha_G)
+            + cfg.kappa_a * _norm(est.a_app_G - GRAVITY * E3)
             + cfg.kappa_p * float(np.trace(est.P))
             + cfg.kappa_d * sigma_d
             + cfg.kappa_s * activity

@@ -278,6 +278,8 @@ class PlatformUkf:
         self.steps_detected = 0
         self._smooth = None           # (t, steps, dt, (9,) smoothed preview)
         self._batch: list[PlatformMeasurement] = []
+        self._Q_of_dt: dict[float, np.ndarray] = {}
+        self._preview_FQ: tuple | None = None   # (h, F(h), Q(h)) of the last preview
 
     def _measurement_noise(self, n: int) -> np.ndarray:
         """R of the mean of n measurements at the current per-sample noise stds (cached);
@@ -377,6 +379,24 @@ class PlatformUkf:
         parts = (meas.omega_G, meas.alpha_G, acc) if self._alpha_row else (meas.omega_G, acc)
         return np.asarray(parts, dtype=float).reshape(-1)
 
+    def _process_noise(self, dt: float) -> np.ndarray:
+        """`process_noise` for this filter's q_*, cached per interval (a few distinct ones)."""
+        Q = self._Q_of_dt.get(dt)
+        if Q is None:
+            if len(self._Q_of_dt) > 8:      # irregular intervals: keep the cache small
+                self._Q_of_dt.clear()
+            cfg = self.cfg
+            Q = self._Q_of_dt[dt] = process_noise(dt, cfg.q_omega, cfg.q_alpha, cfg.q_a,
+                                                  self.dt_nominal)
+        return Q
+
+    def _transition(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """F(h) and Q(h) of the preview extrapolation over h (Q = 0 for h = 0), cached."""
+        if self._preview_FQ is None or self._preview_FQ[0] != h:
+            Q = self._process_noise(h) if h > 0.0 else np.zeros((DIM_X, DIM_X))
+            self._preview_FQ = (h, transition_matrix(h), Q)
+        return self._preview_FQ[1], self._preview_FQ[2]
+
     # -- numerics ------------------------------------------------------------------------
     def _sqrt(self, M) -> np.ndarray:
         """Upper Cholesky factor S (S' S = M) for the sigma points (eq. 2.6): the one
@@ -439,8 +459,7 @@ class PlatformUkf:
         if not dt > 0.0:
             return
         self._ensure_spd()
-        self.kf.Q = process_noise(dt, self.cfg.q_omega, self.cfg.q_alpha, self.cfg.q_a,
-                                  self.dt_nominal)
+        self.kf.Q = self._process_noise(dt)
         self.kf.predict(dt=dt)              # conditions the predicted P (`_conditioned`)
         self.t = float(t)
 
@@ -525,12 +544,9 @@ class PlatformUkf:
             raise RuntimeError('PlatformUkf.preview before the first measurement')
         n = self.cfg.preview_steps if steps is None else int(steps)
         h = n * float(dt)
-        F = transition_matrix(h)
+        F, Q = self._transition(h)
         x_p = F @ self.kf.x
-        P_p = F @ self.kf.P @ F.T
-        if h > 0.0:
-            P_p = P_p + process_noise(h, self.cfg.q_omega, self.cfg.q_alpha, self.cfg.q_a,
-                                      self.dt_nominal)
+        P_p = F @ self.kf.P @ F.T + Q
         tau = self.cfg.smoothing_tau
         s = x_p
         if tau > 0.0 and self._smooth is not None and self._smooth[1:3] == (n, float(dt)):
