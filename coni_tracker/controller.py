@@ -6,6 +6,7 @@ The Table 5 variants are switches of this one class (`ControllerConfig.variant`)
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -83,14 +84,16 @@ class CgsMpcController:
             self.platform = est
 
     def _horizon_params(self, est: PlatformEstimate):
-        """omega, alpha, a_app over the horizon: frozen, or omega extrapolated with alpha."""
+        """omega, alpha, a_app over the distinct stages of the horizon (the last one holds to
+        its end): frozen (one stage), or omega extrapolated with alpha up to preview_time."""
         cfg = self.cfg.mpc
-        n = cfg.horizon
         if cfg.preview == 'extrapolate':
+            n = min(cfg.horizon, math.ceil(cfg.preview_time / cfg.dt - 1e-9) + 1)
             tau = np.minimum(np.arange(n) * cfg.dt, cfg.preview_time)[:, None]
             omega = est.omega_G[None, :] + tau * est.alpha_G[None, :]
         else:
-            omega = np.broadcast_to(est.omega_G, (n, 3))
+            n = 1
+            omega = est.omega_G[None, :]
         return omega, np.broadcast_to(est.alpha_G, (n, 3)), np.broadcast_to(est.a_app_G, (n, 3))
 
     def _tightening(self, est: PlatformEstimate) -> float:

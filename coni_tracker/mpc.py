@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import osqp
@@ -34,14 +34,15 @@ DIRECT = 'solved directly (no constraint active)'
 
 @dataclass(frozen=True)
 class Model:
-    """Continuous-time terms of eq. (3.1) per horizon stage: M, K (N,3,3) and g (N,3)."""
+    """Continuous-time terms of eq. (3.1) per horizon stage: M, K (n,3,3) and g (n,3). A model
+    with fewer stages than the MPC horizon holds its last stage to the end (`LtvMpc.solve`)."""
     M: np.ndarray
     K: np.ndarray
     g: np.ndarray
 
     def equilibrium_input(self, p_ref: np.ndarray) -> np.ndarray:
-        """u_ref_j holding x = [p_ref, 0] at rest in G: u = -(M_j p_ref) - g_j, shape (N,3)."""
-        return -np.einsum('jab,b->ja', self.M, p_ref) - self.g
+        """u_ref_j holding x = [p_ref, 0] at rest in G: u = -(M_j p_ref) - g_j, shape (n,3)."""
+        return -(self.M @ p_ref) - self.g
 
 
 def platform_model(omega_G, alpha_G, a_app_G, weights: Weights | None,
@@ -107,15 +108,23 @@ def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MpcSolution:
-    """One step's result: the first two inputs, the predicted states and the solver report
-    (status `DIRECT` and 0 iterations when no constraint was active and OSQP was skipped)."""
+    """One step's result: the first two inputs, the solver report (status `DIRECT` and 0
+    iterations when no constraint was active and OSQP was skipped) and, on demand, the
+    predicted states."""
     u0: np.ndarray
     u1: np.ndarray
-    x_pred: np.ndarray
     status: str
     iterations: int
     solve_ms: float
     fallback: bool
+    _condensed: tuple = field(repr=False, compare=False)   # (Psi, Y, w, U at each stage)
+
+    @property
+    def x_pred(self) -> np.ndarray:
+        """Predicted [p, v] at stages 1..N under the solution, (N,6)."""
+        Psi, Y, w, U = self._condensed
+        Yu = (Y @ U[:, :, None])[:, :, 0]
+        return (Psi @ (w + np.cumsum(Yu, axis=0))[:, :, None])[:, :, 0]
 
 
 class LtvMpc:
@@ -268,13 +277,16 @@ class LtvMpc:
         cfg = self.cfg
         p_ref = np.asarray(p_ref, dtype=float)
         A, B, c, A_inv = discretize(model, cfg.dt)
+        u_ref = model.equilibrium_input(p_ref)
+        if len(A) < self.N:                     # the model's last stage holds to the end
+            hold = np.minimum(np.arange(self.N), len(A) - 1)
+            A, B, c, A_inv, u_ref = A[hold], B[hold], c[hold], A_inv[hold], u_ref[hold]
         self.stage0 = (A[0], B[0], c[0])
         Psi, Y, w = self.condense(x0, A, B, c, A_inv)
         x_ref = np.concatenate([p_ref, np.zeros(3)])
         err = (Psi @ w[:, :, None])[:, :, 0] - x_ref
         q = np.concatenate([weights.q_pos, weights.q_vel])
         H, f = self._cost(Psi, Y, err, q, weights.terminal)
-        u_ref = model.equilibrium_input(p_ref)
         r = weights.r
         diag = H.ravel()[::self.nu + 1]                 # a view: H's diagonal
         diag += (self._hold_diag.reshape(self.Nc, 3) * r).ravel()
@@ -293,8 +305,7 @@ class LtvMpc:
         self.fallbacks += not ok
         self._u_prev = U.copy()
         Uc = U.reshape(self.Nc, 3)
-        Yu = (Y @ Uc[self.stage_input][:, :, None])[:, :, 0]
-        x_pred = (Psi @ (w + np.cumsum(Yu, axis=0))[:, :, None])[:, :, 0]
-        return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(), x_pred=x_pred,
+        return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(),
                            status=status, iterations=iterations,
-                           solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok)
+                           solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok,
+                           _condensed=(Psi, Y, w, Uc[self.stage_input]))
