@@ -55,8 +55,10 @@ class SetpointMapper:
         """Thrust = u0 projected on the body z axis; rates = -K e_R + feed-forwards, clipped."""
         cfg = self.cfg
         R_d = desired_attitude(u0_G, yaw_G)
-        M = R_d.T @ R_G_A                                  # e_R = 0.5 (M - M')^vee, on SO(3)
-        e_R = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+        # SO(3) error e_R = (M - M')^vee, M = R_d' R: 2 sin(angle) about the error axis (twice
+        # Lee's 0.5 (.)^vee; the gains k_att refer to this one, ~2 angle for small errors)
+        M = R_d.T @ R_G_A
+        e_R = np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
         rates = -self.k_att * e_R
         if cfg.platform_rate_ff:
             rates += R_G_A.T @ omega_G                    # eq. (1.9): follow the platform

@@ -44,3 +44,13 @@ def test_thrust_projects_on_body_axis_and_limits_clip():
     m = SetpointMapper(VCFG, 0.01).map(0.0, big, big, rpy_to_rot(1.2, 0, 0), np.zeros(3), 0.0)
     assert m.saturated and m.setpoint.thrust <= VCFG.thrust_max
     assert np.all(np.abs(m.setpoint.rates_A) <= [VCFG.rate_max_rp] * 2 + [VCFG.rate_max_yaw])
+
+
+def test_attitude_error_is_twice_the_sine_of_the_angle_about_its_axis():
+    """A 0.2 rad roll error gives roll rate -k_att_rp * 2 sin(0.2) (no feed-forward), the
+    value the attitude gains are tuned for."""
+    m = SetpointMapper(VCFG, 0.01).map(0.0, HOVER, HOVER, rpy_to_rot(0.2, 0.0, 0.0),
+                                       np.zeros(3), 0.0)
+    np.testing.assert_allclose(m.setpoint.rates_A, [-VCFG.k_att_rp * 2 * np.sin(0.2), 0, 0],
+                               atol=1e-12)
+    assert abs(m.attitude_error - 2 * np.sin(0.2)) < 1e-12
