@@ -11,6 +11,7 @@ weight, the DARE solution at the nominal point, come from a table over eta compu
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -77,6 +78,17 @@ def lqr_terminal(q_pos, q_vel, r, dt: float) -> np.ndarray:
     return P
 
 
+@functools.lru_cache(maxsize=16)
+def _dare_table(cfg: SchedulingConfig, dt: float) -> np.ndarray:
+    """DARE terminal weights at the `GainScheduler.ETA_GRID` points (303 scipy DARE solves,
+    ~0.7 s: computed once per process and schedule, then shared; read-only)."""
+    scheduler = GainScheduler(cfg, terminal='table')
+    table = np.array([lqr_terminal(w['q_pos'], w['q_vel'], w['r'], dt)
+                      for w in map(scheduler.target, GainScheduler.ETA_GRID)])
+    table.flags.writeable = False
+    return table
+
+
 class GainScheduler:
     """Eta (eq. 3.7), its low-pass (eq. 3.8), the Table 4 weights at it, beta_comp.
 
@@ -93,11 +105,7 @@ class GainScheduler:
         self.adaptive = adaptive
         self._blocks = {name: (np.array(getattr(cfg, name).min), np.array(getattr(cfg, name).max))
                         for name in ('q_pos', 'q_vel', 'r', 's_pos', 's_vel')}
-        self._terminal_table = None
-        if terminal == 'dare':
-            self._terminal_table = np.array([
-                lqr_terminal(w['q_pos'], w['q_vel'], w['r'], dt)
-                for w in map(self.target, self.ETA_GRID)])
+        self._terminal_table = _dare_table(cfg, float(dt)) if terminal == 'dare' else None
         self.eta: float | None = None
         self.weights: Weights | None = None
 
