@@ -111,6 +111,7 @@ class Simulator:
         self._dt = 1.0 / scenario.uav.physics_rate
         self._next_imu = 0
         self._next_rel = 0
+        self._kin_last: UgvTruth | None = None   # kinematics at the last sample time of advance
         self._rel_latency = scenario.relative.latency
         self._cmd_latency = scenario.uav.command_latency
         self._rel_queue: deque[RelativeState] = deque()   # sampled, not yet delivered
@@ -149,6 +150,7 @@ class Simulator:
         # one vectorised evaluation of the UGV kinematics for all sample times
         n_imu = len(imu_times)
         kin = self.ugv.kinematics(np.concatenate([imu_times, rel_times]))
+        self._kin_last = _take(kin, -1) if len(kin.t) else None
         imu_msgs = self.imu.sample(_take(kin, slice(0, n_imu))) if n_imu else []
         queue = self._rel_queue
         for j, t_k in enumerate(rel_times):
@@ -208,7 +210,10 @@ class Simulator:
     def truth(self) -> Truth:
         """Ground truth at the current time (for evaluation; a controller must not use it)."""
         t = self._t
-        ugv = self.ugv.state(t)
+        kin = self._kin_last     # the batch of `advance` usually ends at t: reuse its last row
+        if kin is None or abs(float(kin.t) - t) > _T_EPS:
+            kin = self.ugv.kinematics(t)
+        ugv = UgvTruth(**{**kin.__dict__, 't': t, 'p_W_G': self.ugv.position(t)})
         uav = self.uav.truth()
         p_G_A, v_G_A, q_G_A, R_G_A = self._relative_truth(t, ugv)
         R_G_W = ugv.R_W_G.T
