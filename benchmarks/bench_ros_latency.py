@@ -50,7 +50,10 @@ def main() -> int:
     p.add_argument('--realtime-factor', type=float, default=1.0,
                    help='simulated seconds per wall second (below 1: CPU headroom)')
     p.add_argument('--composed', action='store_true',
-                   help='the three nodes in one process (composed_node --no-sim)')
+                   help='the three nodes in one process (composed_node --no-sim), linked '
+                        'in-process')
+    p.add_argument('--dds-links', action='store_true',
+                   help='with --composed: the nodes talk over DDS inside the process')
     p.add_argument('--executor', choices=('events', 'single'), default=None,
                    help='the nodes\' executor (default: CONI_TRACKER_EXECUTOR or the nodes\' '
                         'default)')
@@ -112,7 +115,7 @@ def main() -> int:
     try:
         if args.composed:
             group.start('onboard', ros_args, module='coni_tracker.nodes.composed',
-                        args=('--no-sim',))
+                        args=('--no-sim',) + (('--dds-links',) if args.dds_links else ()))
         else:
             for name in ONBOARD:
                 group.start(name, ros_args)
@@ -160,7 +163,8 @@ def main() -> int:
         'period_mean_ms': float(np.mean(periods)), 'period_std_ms': float(np.std(periods)),
         'period_p1_p99_ms': [float(np.percentile(periods, 1)), float(np.percentile(periods, 99))],
         'on_time': on_time, 'realtime_factor': args.realtime_factor,
-        'composed': args.composed, 'executor': os.environ.get('CONI_TRACKER_EXECUTOR', ''),
+        'composed': args.composed, 'dds_links': args.dds_links,
+        'executor': os.environ.get('CONI_TRACKER_EXECUTOR', ''),
         'cpu_per_sim_s': cpu, 'cpu_total_per_sim_s': sum(cpu.values()),
         'probe_cpu_per_sim_s': probe_cpu,
         'node_exit_codes': codes, 'cpus': os.cpu_count(),

@@ -1,7 +1,9 @@
 """All four nodes in one executor, the simulator in lockstep: the same flight as in-process.
 
 The ROS graph (messages, QoS, pairing by stamp, the MPC's tick logic) must not change the
-closed loop: against `run_closed_loop` on the same scenario the RMSE agrees within 10 %.
+closed loop: against `run_closed_loop` on the same scenario the RMSE agrees within 10 %. Both
+with DDS between the onboard nodes and with their in-process links (`LocalLinks`, what
+composed_node uses); the collector here also observes the linked preview topics over DDS.
 """
 import time
 from collections import defaultdict
@@ -57,9 +59,9 @@ def collector(ctx, msgs):
     return node
 
 
-@pytest.fixture(scope='module')
-def ros_run():
-    """The scenario flown by the composed graph; (series, metrics, wall seconds)."""
+@pytest.fixture(scope='module', params=[False, True], ids=['dds', 'intra_process'])
+def ros_run(request):
+    """The scenario flown by the composed graph; (series, metrics, wall seconds, counters)."""
     msgs = defaultdict(list)
     sim_time = [Parameter('use_sim_time', value=True)]
     with ros_support.ros_context() as ctx:
@@ -67,7 +69,7 @@ def ros_run():
             'imu_preprocessor': sim_time, 'ukf': sim_time,
             'mpc': [*sim_time, Parameter('lockstep', value=True)],
             'sim': [Parameter('scenario', value=SCENARIO), Parameter('duration', value=DURATION),
-                    Parameter('start_delay', value=0.5)]})
+                    Parameter('start_delay', value=0.5)]}, intra_process=request.param)
         nodes.append(collector(ctx, msgs))
         executor = make_executor(context=ctx)      # the nodes' default (run())
         for node in nodes:
@@ -81,6 +83,13 @@ def ros_run():
         assert sim.finished.done(), f'simulation did not finish (t = {sim.sim.t:.2f} s)'
         counters = {'lockstep_timeouts': sim.lockstep_timeouts, 'mpc_late': nodes[2].late,
                     'mpc_wait_timeouts': nodes[2].wait_timeouts}
+        links = nodes[0]._links
+        if request.param:   # every measurement and preview went through the links
+            assert links.delivered[interface.MEASURED_IMU] == nodes[0].published > 1000
+            assert links.delivered[interface.PREVIEW_TWIST] >= round(DURATION / 0.01)
+            assert len(msgs[interface.PREVIEW_TWIST]) > 0.9 * round(DURATION / 0.01)
+        else:
+            assert links is None
         executor.shutdown()
         for node in nodes:
             node.destroy_node()

@@ -323,18 +323,72 @@ def diagnostic_status(node: Node, level, message: str, values: dict,
                             values=key_values(values))
 
 
+class LocalLinks:
+    """In-process delivery between the nodes of one process (`composed_node`), what rclcpp's
+    intra-process communication does and rclpy lacks.
+
+    For each topic in `topics` the nodes built with these links get no DDS subscription; a
+    publisher calls the in-process callbacks directly, in publish order, with the message
+    object itself (no serialisation, no middleware, no executor round trip), and publishes on
+    DDS as well only while a subscriber in another process (an observer, a recorder) matches.
+    Messages published on these topics by other processes are not received in this process.
+    """
+
+    def __init__(self, topics):
+        self.topics = frozenset(topics)
+        self.callbacks: dict[str, list] = {t: [] for t in self.topics}
+        self.delivered = dict.fromkeys(self.topics, 0)
+
+
+class _LinkedPublisher:
+    """A publisher on a `LocalLinks` topic: local callbacks first-hand, DDS when observed."""
+
+    def __init__(self, links: LocalLinks, topic: str, publisher):
+        self._links, self._topic, self._dds = links, topic, publisher
+        self._callbacks = links.callbacks[topic]
+
+    def publish(self, msg) -> None:
+        if self._dds.get_subscription_count():
+            self._dds.publish(msg)
+        for callback in self._callbacks:
+            callback(msg)
+        self._links.delivered[self._topic] += 1
+
+    def get_subscription_count(self) -> int:
+        return self._dds.get_subscription_count() + len(self._callbacks)
+
+    def __getattr__(self, name):
+        return getattr(self._dds, name)
+
+
 class DiagnosedNode(Node):
-    """A Node that publishes `self.diagnostics()` on /diagnostics at 1 Hz of wall time."""
+    """A Node that publishes `self.diagnostics()` on /diagnostics at 1 Hz of wall time.
+
+    `links` (a `LocalLinks`, composed processes only) carries its topics in-process."""
 
     DIAGNOSTICS_PERIOD = 1.0
 
-    def __init__(self, name: str, **kwargs):
+    def __init__(self, name: str, links: LocalLinks | None = None, **kwargs):
+        self._links = links
         super().__init__(name, **kwargs)
         self._diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, 10)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(self.DIAGNOSTICS_PERIOD, self._publish_diagnostics,
                                              clock=self._steady)
         self._warned: dict[str, bool] = {}
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
+        pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
+        links = self._links
+        return pub if links is None or topic not in links.topics else _LinkedPublisher(
+            links, topic, pub)
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        links = self._links
+        if links is not None and topic in links.topics:
+            links.callbacks[topic].append(callback)
+            return None
+        return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
 
     def now(self) -> float:
         """Node clock (sim time under use_sim_time) in seconds."""
