@@ -151,6 +151,7 @@ class LtvMpc:
         self._triu_flat = np.ravel_multi_index(self._triu, (self.nu, self.nu))
         P0 = sparse.csc_matrix((np.ones(len(order)), self._triu), shape=(self.nu, self.nu))
         self._A = self._constraint_matrix()
+        self._A_dense = self._A.toarray()     # the direct solve's check: one dense product
         m = self._A.shape[0]
         self._solver = osqp.OSQP()
         self._solver.setup(P0, np.zeros(self.nu), self._A, -np.ones(m), np.ones(m),
@@ -245,11 +246,8 @@ class LtvMpc:
         U, info = lapack.dposv(H, -f)[1:]
         if info != 0 or not math.isfinite(float(U @ U)):
             return None
-        nu = self.nu
-        Uc = U.reshape(self.Nc, 3)
-        inside = (((U >= lo[:nu]) & (U <= hi[:nu])).all()
-                  and (np.abs(Uc[:, :2]) <= self.tan_tilt * Uc[:, 2:3]).all())
-        return U if inside else None
+        AU = self._A_dense @ U
+        return U if ((AU >= lo) & (AU <= hi)).all() else None
 
     def _osqp(self, H, f, lo, hi, u_ref):
         """OSQP on the cost normalised by the mean of H's diagonal, warm started from the
