@@ -32,6 +32,7 @@ class StepReport:
     t: float = 0.0
     mode: str = 'hold'            # 'mpc', 'static_gravity' (stale platform) or 'hold'
     u_G: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    x_G: np.ndarray | None = None  # [p, v] the MPC started from (filtered; before latency)
     weights: Weights | None = None
     tighten: float = 0.0
     d_G: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -142,6 +143,7 @@ class CgsMpcController:
         # it stays at the measurement's time, so with the thrust that acted then
         self._applied = (A0, B0, c0 - B0 @ d, self.latency.acting_thrust() * R_G_A[:, 2])
         report.u_G, report.weights, report.tighten, report.d_G = sol.u0, weights, tighten, d
+        report.x_G = x
         report.solution, report.saturated = sol, mapped.saturated
         a = cfg.mpc.dt / ACTIVITY_WINDOW_S
         self.activity += a * (float(mapped.saturated or sol.fallback) - self.activity)

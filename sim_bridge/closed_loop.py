@@ -63,8 +63,8 @@ def run_closed_loop(scenario: Scenario, cfg: ControllerConfig, progress=None) ->
     ctrl = stack.controller
     dt = cfg.mpc.dt
     n = round(scenario.duration / dt)
-    rec = {k: [] for k in ('t', 'p_G_A', 'v_G_A', 'p_meas', 'u_G', 'thrust', 'rates', 'eta',
-                           'q_pos', 'r', 'beta', 'tighten', 'd_G', 'omega_G', 'omega_est',
+    rec = {k: [] for k in ('t', 'p_G_A', 'v_G_A', 'p_meas', 'p_est', 'u_G', 'thrust', 'rates',
+                           'eta', 'q_pos', 'r', 'beta', 'tighten', 'd_G', 'omega_G', 'omega_est',
                            'alpha_G', 'alpha_est', 'a_app_G', 'a_app_est', 'compute_ms',
                            'iterations', 'fallback', 'saturated', 'tilt', 'mode')}
     tan_tilt_max = np.tan(cfg.vehicle.tilt_max + TILT_MARGIN)
@@ -87,6 +87,7 @@ def run_closed_loop(scenario: Scenario, cfg: ControllerConfig, progress=None) ->
         rec['p_G_A'].append(truth.p_G_A)
         rec['v_G_A'].append(truth.v_G_A)
         rec['p_meas'].append(ctrl.state.p_G_A if ctrl.state else np.full(3, np.nan))
+        rec['p_est'].append(rep.x_G[:3] if rep.x_G is not None else np.full(3, np.nan))
         rec['u_G'].append(rep.u_G)
         rec['thrust'].append(sp.thrust)
         rec['rates'].append(sp.rates_A)

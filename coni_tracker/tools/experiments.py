@@ -9,6 +9,8 @@ Experiments (paper section 5):
             and full vs no_aw on the three cases ("what CGS buys")
   cases     the three cases of 5.2.2 x the five variants: peak error, settling, ss-RMSE (5.4.2)
   noise     full and mpc_only at noise x1, x2, x4 on the conditions and the cases
+            (--noise-scales 0,0.5,1,2,4: other scales; 0 is noise-free and adds the
+            noise-driven part sqrt(RMSE^2 - RMSE_0^2) and its log-log slope)
   sweep     5.2.3 / 5.4.3 envelope grid over v, omega, r, alpha for full and mpc_only
 Each run is one job (scenario, variant, seed, noise scale) in a worker process; a job returns
 its metrics only (and, for the few case plots, the error series). `all` runs every experiment
@@ -218,6 +220,7 @@ class Plan:
     duration: float | None = None
     sweep_duration: float = 6.0
     sweep_grid: tuple[int, int, int, int] = (5, 5, 5, 4)   # points in v, omega, r, alpha
+    noise_scales: tuple[float, ...] = NOISE_SCALES        # of the noise experiment
 
 
 def sweep_axes(grid) -> dict[str, np.ndarray]:
@@ -245,7 +248,7 @@ def cases_jobs(plan: Plan) -> list[Job]:
 
 def noise_jobs(plan: Plan) -> list[Job]:
     return [Job(sc, v, s, k, plan.duration) for sc in (*CONDITIONS, *CASES)
-            for v in ('full', 'mpc_only') for k in NOISE_SCALES for s in plan.seeds]
+            for v in ('full', 'mpc_only') for k in plan.noise_scales for s in plan.seeds]
 
 
 def sweep_jobs(plan: Plan) -> list[Job]:
@@ -307,7 +310,7 @@ def experiment_markdown(name: str, records: list[dict], series: dict, plan: Plan
         return '\n\n'.join([report.cases_tables(records, TABLE5), '![cases](cases_error.png)'])
     if name == 'noise':
         return report.noise_table(records, (*CONDITIONS, *CASES), ('full', 'mpc_only'),
-                                  NOISE_SCALES)
+                                  plan.noise_scales)
     axes = sweep_axes(plan.sweep_grid)
     grid = ', '.join(f'{k} ∈ [{a.min():g}, {a.max():g}] ({len(a)} values)' if len(a) > 1
                      else f'{k} = {a[0]:g}' for k, a in axes.items())
@@ -384,6 +387,18 @@ def _grid(text: str) -> tuple[int, int, int, int]:
     return values
 
 
+def _scales(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(','))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected numbers S1,S2,...') from None
+    if not all(math.isfinite(v) and v >= 0.0 for v in values):
+        raise argparse.ArgumentTypeError(f'{text!r}: noise scales must be finite and >= 0')
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f'{text!r}: repeated noise scale')
+    return tuple(sorted(values))
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -412,6 +427,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='run length [s] of each sweep point (default 6)')
     p.add_argument('--sweep-grid', type=_grid, default=None, metavar='NV,NW,NR,NA',
                    help='sweep points in v, omega, r, alpha (default 5,5,5,4 = 500 per variant)')
+    p.add_argument('--noise-scales', type=_scales, default=None, metavar='S1,S2,...',
+                   help='noise scales of the noise experiment (default 1,2,4; rises are '
+                        'relative to 1 when present; 0 = noise-free floor)')
     p.add_argument('--config', help='controller YAML (default: built-in defaults)')
     p.add_argument('--quiet', action='store_true', help='no progress bars')
     return p
@@ -424,17 +442,19 @@ def make_plan(args) -> Plan:
                 duration=args.duration if args.duration is not None else (3.0 if quick else None),
                 sweep_duration=(args.sweep_duration if args.sweep_duration is not None
                                 else (2.0 if quick else 6.0)),
-                sweep_grid=args.sweep_grid or ((2, 2, 1, 1) if quick else (5, 5, 5, 4)))
+                sweep_grid=args.sweep_grid or ((2, 2, 1, 1) if quick else (5, 5, 5, 4)),
+                noise_scales=args.noise_scales or NOISE_SCALES)
 
 
 def check_inputs(plan: Plan, names) -> None:
-    """Fail early (ConfigError) on a missing scenario or an invalid duration."""
+    """Fail early (ConfigError) on a missing scenario, an invalid duration or noise scale."""
     from sim_bridge.scenario import load_scenario
     scenarios = set()
     for name in names:
-        scenarios |= {(j.scenario, j.duration) for j in PLANNERS[name](plan)}
-    for scenario, duration in sorted(scenarios, key=str):
-        load_scenario(scenario, {} if duration is None else {'duration': duration})
+        scenarios |= {(j.scenario, j.duration, j.noise_scale) for j in PLANNERS[name](plan)}
+    for scenario, duration, scale in sorted(scenarios, key=str):
+        load_scenario(scenario, {'noise.scale': scale,
+                                 **({} if duration is None else {'duration': duration})})
 
 
 def main(argv=None) -> int:

@@ -362,10 +362,23 @@ def plot_cases(series: dict, path: Path, cases: Sequence[str] = CASES,
 
 def noise_table(records: Sequence[dict], scenarios: Sequence[str], variants: Sequence[str],
                 scales: Sequence[float]) -> str:
-    """RMSE [cm] at each noise scale and its rise [%] over scale 1, with Table 6 for full."""
-    base = scales[0]
+    """RMSE [cm] at each noise scale and its rise [%] over scale 1, with Table 6 for full.
+
+    Rises are relative to scale 1 when it is among `scales` (else the smallest scale). With
+    scale 0 (noise-free) and 1 present, two columns more: the noise-driven part at x1,
+    sqrt(RMSE_1^2 - RMSE_0^2), and the log-log slope of the noise-driven part
+    sqrt(RMSE_s^2 - RMSE_0^2) over the positive scales (least squares on the seed means).
+    """
+    scales = tuple(scales)
+    base = 1.0 if 1.0 in scales else scales[0]
+    above = [s for s in scales if s > base]
+    positive = [s for s in scales if s > 0.0]
+    floor = 0.0 in scales and base == 1.0 and len(positive) >= 2
     head = ['Scenario', 'variant', *(f'RMSE x{s:g} [cm]' for s in scales),
-            *(f'rise x{s:g} [%]' for s in scales[1:]), 'paper x1 → x4 [cm] (rise)']
+            *(f'rise x{s:g} [%]' for s in above)]
+    if floor:
+        head += ['noise part x1 [cm]', 'slope of noise part']
+    head.append('paper x1 → x4 [cm] (rise)')
     rows = []
     for sc in scenarios:
         for variant in variants:
@@ -375,13 +388,37 @@ def noise_table(records: Sequence[dict], scenarios: Sequence[str], variants: Seq
             if variant == 'full' and sc in PAPER_NOISE:
                 a, b = PAPER_NOISE[sc]
                 paper = f'{a:g} → {b:g} ({signed(delta_pct(b, a))}%)'
-            rows.append([CONDITION_LABELS.get(sc, sc), variant,
-                         *(pm(*st[s], scale=100.0) for s in scales),
-                         *(signed(delta_pct(st[s][0], st[base][0])) for s in scales[1:]),
-                         paper])
-    return ('Noise scale multiplies every sensor noise std of the scenario (UGV IMU, relative '
+            row = [CONDITION_LABELS.get(sc, sc), variant,
+                   *(pm(*st[s], scale=100.0) for s in scales),
+                   *(signed(delta_pct(st[s][0], st[base][0])) for s in above)]
+            if floor:
+                part = {s: noise_part(st[s][0], st[0.0][0]) for s in positive}
+                row += [num(part[1.0], scale=100.0), num(loglog_slope(positive, part), 2)]
+            rows.append([*row, paper])
+    text = ('Noise scale multiplies every sensor noise std of the scenario (UGV IMU, relative '
             'state); the controller\'s noise settings are not retuned. Same seeds at every '
-            'scale.\n\n' + md_table(head, rows))
+            'scale.')
+    if floor:
+        text += (' Noise part: sqrt(RMSE_s² - RMSE_0²) of the seed means; slope: d log(noise '
+                 'part) / d log(scale), least squares over the positive scales.')
+    return text + '\n\n' + md_table(head, rows)
+
+
+def noise_part(rmse: float, rmse_0: float) -> float:
+    """sqrt(rmse^2 - rmse_0^2): the part of an RMSE above the noise-free floor (NaN if below)."""
+    if not (_finite(rmse) and _finite(rmse_0)) or rmse < rmse_0:
+        return math.nan
+    return math.sqrt(rmse ** 2 - rmse_0 ** 2)
+
+
+def loglog_slope(scales: Sequence[float], values: dict) -> float:
+    """Least-squares slope of log(values[s]) over log(s) (positive, finite values only)."""
+    pts = [(math.log(s), math.log(values[s])) for s in scales
+           if s > 0.0 and _finite(values[s]) and values[s] > 0.0]
+    if len(pts) < 2:
+        return math.nan
+    x, y = np.array(pts).T
+    return float(np.polyfit(x, y, 1)[0])
 
 
 # --------------------------------------------------------------------------- sweep
