@@ -95,14 +95,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def loop_latency(args) -> float | None:
-    """The mpc.latency this run sets (None: the config's stands)."""
+def loop_latency(args, configured: float) -> float | None:
+    """The mpc.latency this run sets (None: the config's, `configured`, stands)."""
     if args.latency is not None:
         return float(args.latency)
     if not args.mavlink:
         return None
-    from coni_tracker.config import load_controller_config
-    configured = load_controller_config(args.config).mpc.latency if args.config else 0.0
     return None if configured > 0.0 else HYBRID_LATENCY
 
 
@@ -196,9 +194,10 @@ def main(argv=None) -> int:
     try:
         overrides = {'duration': args.duration} if args.duration else None
         scenario = load_scenario(args.scenario, overrides)
+        configured_latency = 0.0
         if args.config:
             from coni_tracker.config import load_controller_config
-            load_controller_config(args.config)
+            configured_latency = load_controller_config(args.config).mpc.latency
         if args.latency is not None and not 0.0 <= args.latency <= 0.2:
             raise ConfigError(f'--latency {args.latency}: must lie in [0, 0.2] s')
     except ConfigError as exc:
@@ -221,7 +220,7 @@ def main(argv=None) -> int:
         path.write_text(yaml.safe_dump(with_takeoff(scenario, args.takeoff_time),
                                        sort_keys=False))
         scenario, scenario_arg = load_scenario(path), str(path.resolve())
-    latency = loop_latency(args)
+    latency = loop_latency(args, configured_latency)
     params_path = out / 'params.yaml'
     params_path.write_text(yaml.safe_dump(demo_params(scenario_arg, scenario, args, latency),
                                           sort_keys=False))
