@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coni_tracker.tools.report import loglog_slope, md_table
+
 SCENARIOS = ('low_dynamic', 'high_dynamic', 'extreme_high_v_low_w',
              'case1_linear_accel', 'case2_angular_velocity', 'case3_angular_accel')
 CONDITIONS = SCENARIOS[:3]
@@ -136,22 +138,6 @@ def _nz(x):
     return x if math.isfinite(x) else 0.0
 
 
-def md_table(head, rows):
-    lines = ['| ' + ' | '.join(head) + ' |', '| :--- |' + ' ---: |' * (len(head) - 1)]
-    lines += ['| ' + ' | '.join(str(c) for c in row) + ' |' for row in rows]
-    return '\n'.join(lines)
-
-
-def slope(scales, values):
-    """Least-squares slope of log(value) vs log(scale) over positive scales and values."""
-    pts = [(math.log(s), math.log(v)) for s, v in zip(scales, values, strict=True)
-           if s > 0 and v > 0 and math.isfinite(v)]
-    if len(pts) < 2:
-        return math.nan
-    x, y = np.array(pts).T
-    return float(np.polyfit(x, y, 1)[0])
-
-
 def _predictions(r0: float, r1: float) -> list[str]:
     """x4 RMSE if the floor r0 stays and the x1 noise part scales by 4^(3/4) (the Kalman
     r^(3/8) law) or by 4 (linear); and the largest x1 noise part that allows a +50 % rise
@@ -194,16 +180,15 @@ def scaling_tables(cache: Cache, scenarios, scales, seeds_for, cfg_overrides=Non
                      *(f'{100 * m[s][0]:.2f} ± {100 * _nz(m[s][1]):.2f}' for s in scales),
                      f'{100 * rise:+.0f} %', f'{100 * noise.get(1.0, math.nan):.2f}',
                      f'{100 * noise.get(4.0, math.nan):.2f}',
-                     f'{slope(pos, [noise[s] for s in pos]):.2f}', f'{loc(1.0, 2.0):.2f}',
+                     f'{loglog_slope(pos, noise):.2f}', f'{loc(1.0, 2.0):.2f}',
                      f'{loc(2.0, 4.0):.2f}',
-                     f'{slope([s for s in pos if s >= 1], [m[s][0] for s in pos if s >= 1]):.2f}',
+                     f'{loglog_slope([s for s in pos if s >= 1], {s: m[s][0] for s in pos}):.2f}',
                      f'{100 * r0 ** 2 / m[1.0][0] ** 2:.1f} %' if 1.0 in m else '',
                      *_predictions(r0, m[1.0][0] if 1.0 in m else math.nan)])
-        pe = [s for s in scales if s > 0]
         est_rows.append([sc, *(f'{100 * e[s][0]:.2f}' for s in scales),
-                         f'{slope(pe, [e[s][0] for s in pe]):.2f}',
+                         f'{loglog_slope(pos, {s: e[s][0] for s in pos}):.2f}',
                          *(f'{a[s][0]:.3f}' for s in scales),
-                         f'{slope(pe, [a[s][0] for s in pe]):.2f}'])
+                         f'{loglog_slope(pos, {s: a[s][0] for s in pos}):.2f}'])
     t1 = md_table(head, rows)
     t2 = md_table(['Scenario', *(f'est x{s:g} [cm]' for s in scales), 'slope est',
                    *(f'a_app err x{s:g} [m/s²]' for s in scales), 'slope a_app'], est_rows)
