@@ -54,6 +54,10 @@ class CgsMpcController:
         self.mapper = SetpointMapper(cfg.vehicle, cfg.mpc.dt)
         self.filter = RelativeStateFilter(cfg.relative_filter)
         self.latency = LatencyPredictor(cfg.mpc.latency, cfg.mpc.dt)
+        m = cfg.mpc
+        n = (min(m.horizon, math.ceil(m.preview_time / m.dt - 1e-9) + 1)
+             if m.preview == 'extrapolate' else 1)
+        self._preview_tau = np.minimum(np.arange(n) * m.dt, m.preview_time)[:, None]
         self.state: RelativeState | None = None
         self.platform: PlatformEstimate | None = None
         self.rejected = 0
@@ -85,23 +89,17 @@ class CgsMpcController:
             self.platform = est
 
     def _horizon_params(self, est: PlatformEstimate):
-        """omega, alpha, a_app over the distinct stages of the horizon (the last one holds to
-        its end): frozen (one stage), or omega extrapolated with alpha up to preview_time."""
-        cfg = self.cfg.mpc
-        if cfg.preview == 'extrapolate':
-            n = min(cfg.horizon, math.ceil(cfg.preview_time / cfg.dt - 1e-9) + 1)
-            tau = np.minimum(np.arange(n) * cfg.dt, cfg.preview_time)[:, None]
-            omega = est.omega_G[None, :] + tau * est.alpha_G[None, :]
-        else:
-            n = 1
-            omega = est.omega_G[None, :]
-        return omega, np.broadcast_to(est.alpha_G, (n, 3)), np.broadcast_to(est.a_app_G, (n, 3))
+        """omega (n,3), alpha and a_app (3,) over the distinct stages of the horizon (the last
+        one holds to its end): frozen (one stage), or omega extrapolated with alpha up to
+        preview_time."""
+        omega = est.omega_G + self._preview_tau * est.alpha_G
+        return omega, est.alpha_G, est.a_app_G
 
     def _tightening(self, est: PlatformEstimate) -> float:
         """1-sigma feed-forward uncertainty: a_app plus the Euler term at the reference."""
         P = est.P
-        var_a = np.trace(P[6:9, 6:9]) / 3.0
-        var_alpha = np.trace(P[3:6, 3:6]) / 3.0
+        var_a = P[6:9, 6:9].trace() / 3.0
+        var_alpha = P[3:6, 3:6].trace() / 3.0
         sigma = np.sqrt(var_a + var_alpha * float(self.p_ref @ self.p_ref))
         return float(min(self.cfg.mpc.tighten_gain * sigma, self.cfg.mpc.tighten_max))
 

@@ -71,7 +71,7 @@ class SetpointMapper:
         thrust = float(u0_G @ R_G_A[:, 2])
         thrust_c = min(max(thrust, cfg.thrust_min), cfg.thrust_max)
         rates_c = np.minimum(np.maximum(rates, -self.rate_max), self.rate_max)
-        saturated = thrust_c != thrust or not np.array_equal(rates_c, rates)
+        saturated = thrust_c != thrust or bool((rates_c != rates).any())
         return MappedSetpoint(Setpoint(t, thrust_c, rates_c), saturated,
                               math.sqrt(float(e_R @ e_R)))
 

@@ -28,6 +28,8 @@ from coni_tracker.config import MpcConfig, SchedulingConfig, VehicleConfig
 from coni_tracker.frames import E3, GRAVITY, skew
 from coni_tracker.scheduling import Weights
 
+_I3 = np.eye(3)
+
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
 DIRECT = 'solved directly (no constraint active)'
 
@@ -47,24 +49,26 @@ class Model:
 
 def platform_model(omega_G, alpha_G, a_app_G, weights: Weights | None,
                    cfg: SchedulingConfig, compensation: bool, d_G=None) -> Model:
-    """Eq. (3.1)-(3.3) terms for parameter sequences omega, alpha, a_app of shape (N,3).
+    """Eq. (3.1)-(3.3) terms for parameter sequences omega (N,3), alpha and a_app ((N,3), or
+    (3,) for the same value at every stage).
 
     Without compensation (variants no_comp, mpc_only) the model keeps static gravity only.
     The gamma of the apparent acceleration scales its deviation from static gravity.
     """
-    omega_G = np.atleast_2d(omega_G)
-    n = omega_G.shape[0]
-    d = np.zeros(3) if d_G is None else np.asarray(d_G)
+    omega_G = np.asarray(omega_G, dtype=float).reshape(-1, 3)
+    n = len(omega_G)
+    g = -GRAVITY * E3 if d_G is None else d_G - GRAVITY * E3
+    g_n = np.empty((n, 3))
     if not compensation:
         zeros = np.zeros((n, 3, 3))
-        return Model(zeros, zeros.copy(), np.broadcast_to(-GRAVITY * E3 + d, (n, 3)).copy())
+        g_n[:] = g
+        return Model(zeros, zeros.copy(), g_n)
     beta = 1.0 if weights is None else weights.beta_comp
     W = skew(omega_G)
-    M = -beta * (cfg.gamma_cent * (W @ W) + cfg.gamma_eul * skew(np.atleast_2d(alpha_G)))
-    K = -2.0 * beta * cfg.gamma_cori * W
-    a_dev = np.atleast_2d(a_app_G) - GRAVITY * E3
-    g = -(GRAVITY * E3 + beta * cfg.gamma_app * a_dev) + d
-    return Model(M, K, np.broadcast_to(g, (n, 3)).copy())
+    M = -beta * (cfg.gamma_cent * (W @ W) + cfg.gamma_eul * skew(alpha_G))
+    K = (-2.0 * beta * cfg.gamma_cori) * W
+    g_n[:] = g - (beta * cfg.gamma_app) * (np.asarray(a_app_G) - GRAVITY * E3)
+    return Model(M, K, g_n)
 
 
 def discretize(model: Model, dt: float):
@@ -106,6 +110,29 @@ def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
     return P
 
 
+def _tail_weight(A, B, c, q, P_term, x_ref, n: int) -> np.ndarray:
+    """Lambda (10,10): the cost sum_{k=1}^{n-1} |x_k - x_ref|^2_W + |x_n - x_ref|^2_P of n
+    steps of x+ = A x + B u + c with u held, as the quadratic form z' Lambda z in
+    z = [x_0, u, 1]. With Phi the step on z, x_k - x_ref = E Phi^k z, E = [I, 0, -x_ref].
+
+    The powers Phi^1..Phi^n sit side by side in one (10, 10n) array, so each doubling step
+    Phi^(k+1..2k) = Phi^k [Phi^1..Phi^k] is one matrix product."""
+    Q = np.zeros((10, 10 * n))
+    Q[:6, :6], Q[:6, 6:9], Q[:6, 9] = A, B, c
+    Q[6:9, 6:9] = _I3
+    Q[9, 9] = 1.0
+    k = 1
+    while k < n:
+        j = min(k, n - k)
+        Q[:, 10 * k:10 * (k + j)] = Q[:, 10 * (k - 1):10 * k] @ Q[:, :10 * j]
+        k *= 2
+    E = Q[:6].reshape(6, n, 10)                  # E[i, k-1]: row i of Phi^k's x part ...
+    E[:, :, 9] -= x_ref[:, None]                 # ... minus x_ref (Phi^k's last row is e_10')
+    stages = E[:, :-1].reshape(-1, 10)           # the W stages' rows, in any order
+    last = E[:, -1]
+    return (stages.T * np.repeat(q, n - 1)) @ stages + last.T @ (P_term @ last)
+
+
 @dataclass(frozen=True)
 class MpcSolution:
     """One step's result: the first two inputs, the solver report (status `DIRECT` and 0
@@ -117,14 +144,17 @@ class MpcSolution:
     iterations: int
     solve_ms: float
     fallback: bool
-    _condensed: tuple = field(repr=False, compare=False)   # (Psi, Y, w, U at each stage)
+    _rollout: tuple = field(repr=False, compare=False)   # (x0, A, B, c, U at each stage)
 
     @property
     def x_pred(self) -> np.ndarray:
         """Predicted [p, v] at stages 1..N under the solution, (N,6)."""
-        Psi, Y, w, U = self._condensed
-        Yu = (Y @ U[:, :, None])[:, :, 0]
-        return (Psi @ (w + np.cumsum(Yu, axis=0))[:, :, None])[:, :, 0]
+        x, A, B, c, U = self._rollout
+        out = np.empty((len(U), 6))
+        for j, u in enumerate(U):
+            k = min(j, len(A) - 1)
+            x = out[j] = A[k] @ x + B[k] @ u + c[k]
+        return out
 
 
 class LtvMpc:
@@ -161,6 +191,8 @@ class LtvMpc:
         self._n_px = len(order)
         self._tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], Nc)
         self._tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], Nc)
+        self._G_tail = np.zeros((10, self.nu))
+        self._G_tail[6:9, -3:] = np.eye(3)
         self._u_prev: np.ndarray | None = None
         self.stage0: tuple | None = None     # (A_0, B_0, c_0) of the last solve
         self.solves = 0
@@ -209,7 +241,8 @@ class LtvMpc:
         return Psi, Y, w
 
     def _cost(self, Psi, Y, err, q, P_term):
-        """H, f of sum_j e_j' W e_j over the horizon (W = diag(q), P_term at the last stage),
+        """H, f of sum_j e_j' W e_j over the stages given (W = diag(q); P_term at the last
+        stage, unless None),
         e_j = Gam_j U + err_j, without forming Gam_j (N,6,nu): H = sum_j Gam_j' W Gam_j and
         f = sum_j Gam_j' W err_j, by blocks.
 
@@ -221,7 +254,8 @@ class LtvMpc:
         """
         h, nf = self.Nc - 1, 3 * (self.Nc - 1)
         WPsi = q[None, :, None] * Psi
-        WPsi[-1] = P_term @ Psi[-1]
+        if P_term is not None:
+            WPsi[-1] = P_term @ Psi[-1]
         M = Psi.transpose(0, 2, 1) @ WPsi
         g = (WPsi.transpose(0, 2, 1) @ err[:, :, None])[:, :, 0]
         T = np.cumsum(M[::-1], axis=0)[::-1]
@@ -268,29 +302,61 @@ class LtvMpc:
             U = np.clip(base, lo[:self.nu], hi[:self.nu])
         return U, res.info.status, int(res.info.iter), ok
 
-    def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
-              ) -> MpcSolution:
-        """One receding-horizon step from relative state x0 = [p, v] towards [p_ref, 0]."""
-        t_start = time.perf_counter()
-        cfg = self.cfg
-        p_ref = np.asarray(p_ref, dtype=float)
-        A, B, c, A_inv = discretize(model, cfg.dt)
-        u_ref = model.equilibrium_input(p_ref)
-        if len(A) < self.N:                     # the model's last stage holds to the end
-            hold = np.minimum(np.arange(self.N), len(A) - 1)
-            A, B, c, A_inv, u_ref = A[hold], B[hold], c[hold], A_inv[hold], u_ref[hold]
-        self.stage0 = (A[0], B[0], c[0])
-        Psi, Y, w = self.condense(x0, A, B, c, A_inv)
+    def qp(self, x0, p_ref, stages, u_ref, weights: Weights):
+        """H, f of the condensed cost J(U) = U'HU + 2f'U + const over the horizon, eq. (3.6):
+        sum_{j=1}^{N-1} |x_j - x_ref|^2_W + |x_N - x_ref|^2_P + sum_{j<N} |u_s(j) - u_ref_j|^2_R.
+
+        stages: `discretize`'s (A, B, c, A_inv) for the model's stages (the last one holds to
+        the end), u_ref (n,3) per model stage. The head (the stages before both the model and
+        the input hold) is condensed stage by stage; the tail, where A, B, c and u are
+        constant, enters as one quadratic form in [x_m, u_held, 1] (`_tail_weight`).
+        """
+        A, B, c, A_inv = stages
+        L, N, h = len(A), self.N, self.Nc - 1
+        m = min(N, max(h, L - 1, 1))             # head length; the tail holds stage L-1
+        tail = (A[-1], B[-1], c[-1])
+        if L < m:
+            hold = np.minimum(np.arange(m), L - 1)
+            A, B, c, A_inv = A[hold], B[hold], c[hold], A_inv[hold]
+        else:
+            A, B, c, A_inv = A[:m], B[:m], c[:m], A_inv[:m]
         x_ref = np.concatenate([p_ref, np.zeros(3)])
+        Psi, Y, w = self.condense(x0, A, B, c, A_inv)
         err = (Psi @ w[:, :, None])[:, :, 0] - x_ref
         q = np.concatenate([weights.q_pos, weights.q_vel])
-        H, f = self._cost(Psi, Y, err, q, weights.terminal)
+        H, f = self._cost(Psi, Y, err, q, weights.terminal if m == N else None)
+        if m < N:
+            Lam = _tail_weight(*tail, q, weights.terminal, x_ref, N - m)
+            G = self._G_tail.copy()              # [x_m, u_held, 1] = G U + z0
+            nf = 3 * h
+            G[:6, :nf] = Psi[-1] @ Y[:h].transpose(1, 0, 2).reshape(6, nf)
+            G[:6, nf:] = Psi[-1] @ Y[h:].sum(axis=0)
+            z0 = np.zeros(10)
+            z0[:6], z0[9] = err[-1] + x_ref, 1.0
+            LamG = Lam @ G
+            H += G.T @ LamG
+            f += LamG.T @ z0
         r = weights.r
         diag = H.ravel()[::self.nu + 1]                 # a view: H's diagonal
         diag += (self._hold_diag.reshape(self.Nc, 3) * r).ravel()
         u_ref_sum = u_ref[:self.Nc].copy()
         u_ref_sum[-1] = u_ref[self.Nc - 1:].sum(axis=0)
         f -= (u_ref_sum * r).ravel()
+        return H, f
+
+    def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
+              ) -> MpcSolution:
+        """One receding-horizon step from relative state x0 = [p, v] towards [p_ref, 0]."""
+        t_start = time.perf_counter()
+        cfg = self.cfg
+        p_ref = np.asarray(p_ref, dtype=float)
+        stages = discretize(model, cfg.dt)
+        A, B, c, _ = stages
+        self.stage0 = (A[0], B[0], c[0])
+        u_ref = model.equilibrium_input(p_ref)
+        if len(u_ref) < self.N:                 # the model's last stage holds to the end
+            u_ref = u_ref[np.minimum(np.arange(self.N), len(u_ref) - 1)]
+        H, f = self.qp(x0, p_ref, stages, u_ref, weights)
         lo, hi = self._bounds(u_ref[:self.Nc].copy(), tighten)
         U = self._direct(H, f, lo, hi) if cfg.direct_solve else None
         direct = U is not None
@@ -306,4 +372,5 @@ class LtvMpc:
         return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(),
                            status=status, iterations=iterations,
                            solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok,
-                           _condensed=(Psi, Y, w, Uc[self.stage_input]))
+                           _rollout=(np.asarray(x0, dtype=float), A, B, c,
+                                     Uc[self.stage_input]))

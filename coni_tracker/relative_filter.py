@@ -14,19 +14,35 @@ from filterpy.kalman import KalmanFilter
 from coni_tracker.config import RelativeFilterConfig
 from coni_tracker.noise_monitor import NoiseMonitor
 
+_I9 = np.eye(9)
+
+
+class _MeasuredPvKf(KalmanFilter):
+    """filterpy's `KalmanFilter` with `update` for H = [I 0] (p and v measured, d not): the
+    same equations on P's blocks, S = P_zz + R, K = P_xz S^-1, x += K y, P -= K P_zx
+    (symmetrised), instead of products with H and the Joseph form."""
+
+    def update(self, z) -> None:
+        P = self.P
+        self.y = z - self.x[:6]
+        self.S = P[:6, :6] + self.R
+        self.K = P[:, :6] @ self.inv(self.S)
+        self.x = self.x + self.K @ self.y
+        P = P - self.K @ P[:6]
+        self.P = 0.5 * (P + P.T)
+
 
 class RelativeStateFilter:
     """x = [p (3), v (3), d (3)] in G; `predict(A, B, c, u)` then `update(p, v)`."""
 
     def __init__(self, cfg: RelativeFilterConfig):
         self.cfg = cfg
-        self.kf = KalmanFilter(dim_x=9, dim_z=6)
+        self.kf = _MeasuredPvKf(dim_x=9, dim_z=6)
         self.kf.H = np.hstack([np.eye(6), np.zeros((6, 3))])
         self.kf.R = np.diag([cfg.sigma_pos ** 2] * 3 + [cfg.sigma_vel ** 2] * 3)
         q_d = cfg.q_dist ** 2 if cfg.disturbance else 0.0
         self.kf.Q = np.diag([cfg.q_pos ** 2] * 3 + [cfg.q_vel ** 2] * 3 + [q_d] * 3)
         self._F = np.eye(9)
-        self._B = np.eye(9)
         self.initialized = False
         self.pos_noise = NoiseMonitor(cfg.sigma_pos, cfg.noise_tau_s)
         self.vel_noise = NoiseMonitor(cfg.sigma_vel, cfg.noise_tau_s)
@@ -44,7 +60,9 @@ class RelativeStateFilter:
         F = self._F
         F[:6, :6] = A
         F[:6, 6:] = B if self.cfg.disturbance else 0.0
-        self.kf.predict(u=np.concatenate([B @ u_G + c, np.zeros(3)]), B=self._B, F=F)
+        u = np.zeros(9)
+        u[:6] = B @ u_G + c
+        self.kf.predict(u=u, B=_I9, F=F)
 
     def update(self, t: float, p_G_A, v_G_A) -> None:
         """Correct with a measurement taken at time t."""

@@ -58,7 +58,7 @@ def intensity(cfg: SchedulingConfig, est: PlatformEstimate, sigma_d: float,
     return (cfg.kappa_omega * _norm(est.omega_G)
             + cfg.kappa_alpha * _norm(est.alpha_G)
             + cfg.kappa_a * _norm(est.a_app_G - GRAVITY * E3)
-            + cfg.kappa_p * float(np.trace(est.P))
+            + cfg.kappa_p * float(est.P.trace())
             + cfg.kappa_d * sigma_d
             + cfg.kappa_s * activity
             - cfg.eta_offset)
@@ -98,28 +98,27 @@ class GainScheduler:
     """
 
     ETA_GRID = np.linspace(0.0, 1.0, 101)
+    BLOCKS = ('q_pos', 'q_vel', 'r', 's_pos', 's_vel')
 
     def __init__(self, cfg: SchedulingConfig, adaptive: bool = True, dt: float = 0.01,
                  terminal: str = 'dare'):
         self.cfg = cfg
         self.adaptive = adaptive
-        self._blocks = {name: (np.array(getattr(cfg, name).min), np.array(getattr(cfg, name).max))
-                        for name in ('q_pos', 'q_vel', 'r', 's_pos', 's_vel')}
+        lo, hi = (np.array([getattr(getattr(cfg, name), end) for name in self.BLOCKS])
+                  for end in ('min', 'max'))
+        lo[2], hi[2] = lo[2] * cfg.r_scale, hi[2] * cfg.r_scale    # R's row (BLOCKS order)
+        self._lo, self._span = lo, hi - lo
+        self._r_ratio = hi[2] / lo[2] if cfg.r_interp == 'geometric' else None
         self._terminal_table = _dare_table(cfg, float(dt)) if terminal == 'dare' else None
         self.eta: float | None = None
         self.weights: Weights | None = None
 
     def target(self, eta: float) -> dict[str, np.ndarray]:
         """Weights at eta; R is scaled by r_scale and interpolated as configured."""
-        out = {}
-        for name, (lo, hi) in self._blocks.items():
-            if name == 'r':
-                lo, hi = lo * self.cfg.r_scale, hi * self.cfg.r_scale
-                if self.cfg.r_interp == 'geometric':
-                    out[name] = lo * (hi / lo) ** eta
-                    continue
-            out[name] = lo + eta * (hi - lo)
-        return out
+        rows = self._lo + eta * self._span
+        if self._r_ratio is not None:
+            rows[2] = self._lo[2] * self._r_ratio ** eta
+        return dict(zip(self.BLOCKS, rows, strict=True))
 
     def terminal(self, eta: float, blocks: dict[str, np.ndarray]) -> np.ndarray:
         if self._terminal_table is None:

@@ -157,3 +157,56 @@ def test_direct_solve_is_the_qp_optimum_and_osqp_takes_over_when_a_constraint_bi
     assert mpc.direct_solves == 0 and mpc.solves == 1
     t = np.tan(CFG.vehicle.tilt_max)
     assert np.max(np.abs(far.u0[:2])) > 0.9 * t * far.u0[2]
+
+
+def _brute_force_qp(mpc, x0, p_ref, model, weights):
+    """H, f of J(U) by rolling the model out for U = 0 and for each unit input."""
+    A, B, c, _ = discretize(model, mpc.cfg.dt)
+    n, L = mpc.N, len(A)
+    x_ref = np.concatenate([p_ref, np.zeros(3)])
+    u_ref = model.equilibrium_input(p_ref)
+
+    def rollout(U):
+        x, xs = np.asarray(x0, float), []
+        for j in range(n):
+            k = min(j, L - 1)
+            x = A[k] @ x + B[k] @ U[mpc.stage_input[j]] + c[k]
+            xs.append(x)
+        return np.array(xs)
+
+    free = rollout(np.zeros((mpc.Nc, 3)))
+    Gam = np.stack([rollout(np.eye(mpc.nu)[i].reshape(mpc.Nc, 3)) - free
+                    for i in range(mpc.nu)], axis=-1)       # (n, 6, nu): x_j = free_j + Gam_j U
+    W = [np.diag(np.concatenate([weights.q_pos, weights.q_vel]))] * (n - 1) + [weights.terminal]
+    H = sum(G.T @ Wj @ G for G, Wj in zip(Gam, W, strict=True))
+    f = sum(G.T @ Wj @ (x - x_ref) for G, Wj, x in zip(Gam, W, free, strict=True))
+    R = np.diag(weights.r)
+    for j in range(n):
+        S = np.zeros((3, mpc.nu))
+        S[:, 3 * mpc.stage_input[j]:3 * mpc.stage_input[j] + 3] = np.eye(3)
+        H = H + S.T @ R @ S
+        f = f - S.T @ R @ u_ref[min(j, L - 1)]
+    return H, f
+
+
+@pytest.mark.parametrize('stages, horizons', [(1, (60, 25)), (21, (60, 25)), (40, (60, 25)),
+                                              (60, (60, 25)), (21, (60, 60)), (5, (30, 1))])
+def test_condensed_cost_equals_the_rolled_out_objective(stages, horizons):
+    """`LtvMpc.qp` (head condensed stage by stage, tail as one quadratic form) against the
+    objective built by brute-force rollouts, for models with 1..N stages and both holds."""
+    cfg = replace(CFG, **{'mpc.horizon': horizons[0], 'mpc.control_horizon': horizons[1]})
+    tau = np.arange(stages)[:, None] * 0.01
+    omega = np.array([0.3, -0.4, 1.5]) + tau * np.array([0.5, 0.2, -2.0])
+    model = platform_model(omega, np.tile([0.5, 0.2, -2.0], (stages, 1)),
+                           np.tile([0.8, -0.3, GRAVITY + 0.4], (stages, 1)), None,
+                           cfg.scheduling, True)
+    mpc = LtvMpc(cfg.mpc, cfg.vehicle)
+    x0, p_ref = np.array([0.9, 0.1, 1.3, 0.2, -0.1, 0.05]), np.array([1.0, 0.0, 1.5])
+    w = _weights(cfg)
+    u_ref = model.equilibrium_input(p_ref)
+    u_ref = u_ref[np.minimum(np.arange(mpc.N), stages - 1)]
+    H, f = mpc.qp(x0, p_ref, discretize(model, cfg.mpc.dt), u_ref, w)
+    H_ref, f_ref = _brute_force_qp(mpc, x0, p_ref, model, w)
+    scale = np.abs(H_ref).max()
+    np.testing.assert_allclose(H, H_ref, rtol=1e-8, atol=1e-9 * scale)
+    np.testing.assert_allclose(f, f_ref, rtol=1e-8, atol=1e-9 * np.abs(f_ref).max())
