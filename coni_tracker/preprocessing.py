@@ -137,7 +137,7 @@ class ImuPreprocessor:
         t = float(sample.t)
         gyro = np.asarray(sample.gyro, dtype=float)
         accel = np.asarray(sample.accel, dtype=float)
-        if not (math.isfinite(t) and np.isfinite(gyro).all() and np.isfinite(accel).all()):
+        if not math.isfinite(t + float(gyro.sum() + accel.sum())):   # any NaN or inf
             self.rejected_nonfinite += 1
             return None
         if self.t is not None and t <= self.t:
@@ -184,4 +184,11 @@ def compensation(omega_G, alpha_G, r_G) -> np.ndarray:
     (..., 3).
     """
     omega_G, alpha_G, r_G = (np.asarray(v, dtype=float) for v in (omega_G, alpha_G, r_G))
+    if omega_G.ndim == alpha_G.ndim == r_G.ndim == 1:   # one sample: scalar arithmetic
+        (wx, wy, wz), (ax, ay, az), (rx, ry, rz) = omega_G.tolist(), alpha_G.tolist(), r_G.tolist()
+        wr, ww = wx * rx + wy * ry + wz * rz, wx * wx + wy * wy + wz * wz
+        # omega x (omega x r) = omega (omega . r) - r |omega|^2
+        return np.array([ay * rz - az * ry + wx * wr - rx * ww,
+                         az * rx - ax * rz + wy * wr - ry * ww,
+                         ax * ry - ay * rx + wz * wr - rz * ww])
     return cross(alpha_G, r_G) + cross(omega_G, cross(omega_G, r_G))

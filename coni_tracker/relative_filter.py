@@ -12,6 +12,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from coni_tracker.config import RelativeFilterConfig
+from coni_tracker.linalg import solve_right_spd
 from coni_tracker.noise_monitor import NoiseMonitor
 
 _I9 = np.eye(9)
@@ -19,14 +20,14 @@ _I9 = np.eye(9)
 
 class _MeasuredPvKf(KalmanFilter):
     """filterpy's `KalmanFilter` with `update` for H = [I 0] (p and v measured, d not): the
-    same equations on P's blocks, S = P_zz + R, K = P_xz S^-1, x += K y, P -= K P_zx
-    (symmetrised), instead of products with H and the Joseph form."""
+    same equations on P's blocks, S = P_zz + R, K = P_xz S^-1 (a Cholesky solve), x += K y,
+    P -= K P_zx (symmetrised), instead of products with H, an inverse and the Joseph form."""
 
     def update(self, z) -> None:
         P = self.P
         self.y = z - self.x[:6]
         self.S = P[:6, :6] + self.R
-        self.K = P[:, :6] @ self.inv(self.S)
+        self.K = solve_right_spd(P[:, :6], self.S)
         self.x = self.x + self.K @ self.y
         P = P - self.K @ P[:6]
         self.P = 0.5 * (P + P.T)
@@ -76,8 +77,8 @@ class RelativeStateFilter:
                 s_v = self.vel_noise.scale(cfg.sigma_vel)
                 self.kf.R = np.diag([s_p * cfg.sigma_pos ** 2] * 3 + [s_v * cfg.sigma_vel ** 2] * 3)
         self.kf.update(np.concatenate([p_G_A, v_G_A]))
-        d = self.kf.x[6:]
-        np.clip(d, -self.cfg.d_max, self.cfg.d_max, out=d)
+        d = self.kf.x[6:]                          # |d| <= d_max (np.clip, less overhead)
+        np.minimum(np.maximum(d, -self.cfg.d_max, out=d), self.cfg.d_max, out=d)
 
     def noise_excess(self) -> float:
         """How far the measured noise exceeds the configured one: max std ratio - 1 (>= 0)."""

@@ -16,6 +16,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.frames import skew
+from coni_tracker.linalg import solve_right_spd, upper_cholesky
 from coni_tracker.noise_monitor import NoiseMonitor
 from coni_tracker.preprocessing import alpha_meas_noise_std, compensation
 from coni_tracker.types import PlatformEstimate, PlatformMeasurement
@@ -104,15 +105,6 @@ def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
     return 0.5 * (out + out.T)
 
 
-def _upper_cholesky(M) -> np.ndarray:
-    """Upper S with S' S = M (numpy's Cholesky: a third of scipy's call overhead on 9x9).
-    Raises LinAlgError if M is not positive definite or not finite."""
-    S = np.linalg.cholesky(M).T
-    if not np.isfinite(S).all():          # numpy, unlike scipy, passes NaN through
-        raise np.linalg.LinAlgError('matrix is not finite')
-    return S
-
-
 def closes_tick(t: float, tick: float, interval: float | None) -> bool:
     """True if a measurement at t, `interval` after the previous one, is the last at or before
     a control tick k * tick: a tick lies in [t, t + interval), less a quarter interval for
@@ -176,11 +168,11 @@ class _BatchedUkf(UnscentedKalmanFilter):
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
     def update(self, z) -> None:
+        """Eq. (2.9); K = Pxz S^-1 by a Cholesky solve (S is SPD: R is), so `SI` stays unset."""
         self.sigmas_h = self.hx(self.sigmas_f)
         zp, self.S = unscented_transform(self.sigmas_h, self.Wm, self.Wc, self.R)
-        self.SI = self.inv(self.S)
         Pxz = ((self.sigmas_f - self.x) * self.Wc[:, None]).T @ (self.sigmas_h - zp)
-        self.K = Pxz @ self.SI
+        self.K = solve_right_spd(Pxz, self.S)
         self.y = z - zp
         self.x = self.x + self.K @ self.y
         self.P = self.P - self.K @ (self.S @ self.K.T)
@@ -255,7 +247,8 @@ class PlatformUkf:
         self.alpha_cutoff_hz = float(alpha_cutoff_hz)
         self._alpha_row = bool(cfg.use_alpha_meas)
         self._noise_std = (cfg.sigma_omega, cfg.sigma_a)    # per-sample gyro, accelerometer
-        self._R_of_n: dict[int, np.ndarray] = {}             # R for the mean of n samples
+        self._R_basis: dict[int, tuple] = {}                 # unit terms of R per n
+        self._alpha_per_gyro = alpha_meas_noise_std(1.0, self.dt_nominal, self.alpha_cutoff_hz)
         R = self._measurement_noise(1)
         self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
         self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
@@ -282,26 +275,28 @@ class PlatformUkf:
         self._preview_FQ: tuple | None = None   # (h, F(h), Q(h)) of the last preview
 
     def _measurement_noise(self, n: int) -> np.ndarray:
-        """R of the mean of n measurements at the current per-sample noise stds (cached);
-        sets sigma_alpha (per sample, derived when auto)."""
-        R = self._R_of_n.get(n)
-        if R is not None:
-            return R
+        """R of the mean of n measurements at the current per-sample noise stds; sets
+        sigma_alpha (per sample, derived when auto). R is linear in the three variances, so it
+        is sigma_omega^2 R_w + sigma_alpha^2 R_al + sigma_a^2 R_a with the unit terms cached
+        per n (with sigma_alpha_auto the alpha_meas std is proportional to the gyro's)."""
         cfg = self.cfg
+        basis = self._R_basis.get(n)
+        if basis is None:
+            r = None if self.lever_arm_in_ukf else self.r_G
+            alpha_n = (alpha_meas_noise_std(1.0, self.dt_nominal, self.alpha_cutoff_hz,
+                                            n_mean=n) if cfg.sigma_alpha_auto
+                       else 1.0 / math.sqrt(n))
+            root_n = math.sqrt(n)
+            basis = self._R_basis[n] = tuple(
+                measurement_noise(*unit, r, self._alpha_row)
+                for unit in ((1.0 / root_n, 0.0, 0.0), (0.0, alpha_n, 0.0),
+                             (0.0, 0.0, 1.0 / root_n)))
         sigma_omega, sigma_a = self._noise_std
-        if cfg.sigma_alpha_auto:
-            self.sigma_alpha = alpha_meas_noise_std(sigma_omega, self.dt_nominal,
-                                                    self.alpha_cutoff_hz)
-            sigma_alpha_n = alpha_meas_noise_std(sigma_omega, self.dt_nominal,
-                                                 self.alpha_cutoff_hz, n_mean=n)
-        else:
-            self.sigma_alpha = cfg.sigma_alpha
-            sigma_alpha_n = cfg.sigma_alpha / math.sqrt(n)
-        root_n = math.sqrt(n)
-        R = measurement_noise(sigma_omega / root_n, sigma_alpha_n, sigma_a / root_n,
-                              None if self.lever_arm_in_ukf else self.r_G, self._alpha_row)
-        self._R_of_n[n] = R
-        return R
+        self.sigma_alpha = (sigma_omega * self._alpha_per_gyro if cfg.sigma_alpha_auto
+                            else cfg.sigma_alpha)
+        unit_alpha = sigma_omega if cfg.sigma_alpha_auto else cfg.sigma_alpha
+        R_w, R_al, R_a = basis
+        return sigma_omega ** 2 * R_w + unit_alpha ** 2 * R_al + sigma_a ** 2 * R_a
 
     def _adapt_noise(self, meas: PlatformMeasurement) -> None:
         """Track the sensors' noise (`NoiseMonitor`) and rescale R every 20 samples.
@@ -315,7 +310,6 @@ class PlatformUkf:
             s_w = self.gyro_noise.scale(cfg.sigma_omega)
             s_a = self.accel_noise.scale(cfg.sigma_a)
             self._noise_std = (cfg.sigma_omega * math.sqrt(s_w), cfg.sigma_a * math.sqrt(s_a))
-            self._R_of_n.clear()
 
     def _open_for_step(self, z: np.ndarray) -> None:
         """Let a_app follow a step (a UGV launching or braking) at once.
@@ -326,7 +320,7 @@ class PlatformUkf:
         outer product, so the update takes most of the step in one sample."""
         nu = z[-3:] - self._hx(self.kf.x[None, :])[0, -3:]
         S = self.kf.P[6:9, 6:9] + self.kf.R[-3:, -3:]
-        if nu @ np.linalg.solve(S, nu) > self.cfg.step_gate:
+        if nu @ solve_right_spd(nu, S) > self.cfg.step_gate:
             P = self.kf.P.copy()                 # a new P: the cached factor is not its own
             P[6:9, 6:9] += np.outer(nu, nu)
             self.kf.P = P
@@ -405,21 +399,21 @@ class PlatformUkf:
         if self._factor is not None and M is self._factor[0]:
             return self._factor[1]
         try:
-            return _upper_cholesky(M)
+            return upper_cholesky(M)
         except np.linalg.LinAlgError:
             self.repairs += 1
-            return _upper_cholesky(nearest_spd(M))
+            return upper_cholesky(nearest_spd(M))
 
     def _conditioned(self, P) -> np.ndarray:
         """P symmetrised, or `nearest_spd` of it if Cholesky fails; its factor is kept for
         `_sqrt` (P is replaced, never modified in place, so identity marks it checked)."""
         P = 0.5 * (P + P.T)
         try:
-            S = _upper_cholesky(P)
+            S = upper_cholesky(P)
         except np.linalg.LinAlgError:
             self.repairs += 1
             P = nearest_spd(P)
-            S = _upper_cholesky(P)
+            S = upper_cholesky(P)
         self._factor = (P, S)
         return P
 

@@ -1,0 +1,25 @@
+"""Small dense linear algebra on the per-step paths, by direct LAPACK calls.
+
+numpy's `linalg` functions cost ~12 us per call on 9x9 (2026-12-16 host), mostly wrapper
+overhead; the LAPACK routine itself takes ~2 us.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import lapack
+
+
+def upper_cholesky(M) -> np.ndarray:
+    """Upper S with S' S = M (dpotrf). Raises LinAlgError if M is not positive definite or
+    not finite."""
+    S, info = lapack.dpotrf(M)
+    if info != 0 or not np.isfinite(S).all():
+        raise np.linalg.LinAlgError('matrix is not positive definite or not finite')
+    return S
+
+
+def solve_right_spd(B, S) -> np.ndarray:
+    """B S^-1 for symmetric positive definite S (dposv); B (m, n) or (n,). Falls back to the
+    pseudo-inverse if S is not positive definite."""
+    X, info = lapack.dposv(S, B.T)[1:]
+    return X.T if info == 0 else B @ np.linalg.pinv(S)
