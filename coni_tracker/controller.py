@@ -75,9 +75,11 @@ class CgsMpcController:
 
     def set_relative_state(self, rs: RelativeState) -> bool:
         """Accept a finite, time-ordered relative state; otherwise count it and return False."""
-        vals = np.concatenate([rs.p_G_A, rs.v_G_A, rs.q_G_A, [rs.t]])
+        p, v, q = (np.asarray(a, dtype=float) for a in (rs.p_G_A, rs.v_G_A, rs.q_G_A))
+        finite = math.isfinite(rs.t + float(p.sum() + v.sum() + q.sum()))  # any NaN or inf
         newer = self.state is None or rs.t > self.state.t
-        if not (np.all(np.isfinite(vals)) and newer and np.linalg.norm(rs.q_G_A) > 0.5):
+        if not (finite and newer and p.shape == v.shape == (3,) and q.shape == (4,)
+                and float(q @ q) > 0.25):
             self.rejected += 1
             return False
         self.state = rs

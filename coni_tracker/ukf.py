@@ -117,7 +117,7 @@ def closes_tick(t: float, tick: float, interval: float | None) -> bool:
 
 def confidence(P, gamma_p: float) -> float:
     """Eq. (2.11): c_ukf = 1 / (1 + tr(P) / gamma_p), in (0, 1]."""
-    return 1.0 / (1.0 + float(np.trace(P)) / gamma_p)
+    return 1.0 / (1.0 + float(P.trace()) / gamma_p)
 
 
 def unscented_transform(sigmas, Wm, Wc, noise_cov) -> tuple[np.ndarray, np.ndarray]:
@@ -145,7 +145,11 @@ class _SigmaPoints(MerweScaledSigmaPoints):
     def sigma_points(self, x, P) -> np.ndarray:
         n = self.n
         U = math.sqrt(self.alpha ** 2 * (n + self.kappa)) * self.sqrt(P)
-        return np.concatenate([x[None, :], x + U, x - U])
+        X = np.empty((2 * n + 1, n))
+        X[0] = x
+        np.add(x, U, out=X[1:n + 1])
+        np.subtract(x, U, out=X[n + 1:])
+        return X
 
 
 class _BatchedUkf(UnscentedKalmanFilter):
