@@ -261,17 +261,18 @@ class LtvMpc:
         T = np.cumsum(M[::-1], axis=0)[::-1]
         e = np.cumsum(g[::-1], axis=0)[::-1]
         Yt = Y[:h].transpose(0, 2, 1)                      # (h,3,6): Y_k'
-        H = np.empty((self.nu, self.nu))
+        H = np.zeros((self.nu, self.nu))
         Hff = ((Yt @ T[:h]) @ Y[:h].transpose(1, 0, 2).reshape(6, nf)).reshape(nf, nf)
         H[:nf, :nf] = np.where(self._block_lower, Hff, Hff.T)   # block (k, l): T_max(k,l)
-        C = np.cumsum(Y[h:], axis=0)
-        MC = M[h:] @ C
-        H[:nf, nf:] = (Yt @ MC.sum(axis=0)).reshape(nf, 3)
-        H[nf:, :nf] = H[:nf, nf:].T
-        H[nf:, nf:] = (C.transpose(0, 2, 1) @ MC).sum(axis=0)
-        f = np.empty(self.nu)
+        f = np.zeros(self.nu)
         f[:nf] = (Yt @ e[:h, :, None]).ravel()
-        f[nf:] = (C.transpose(0, 2, 1) @ g[h:, :, None]).sum(axis=0)[:, 0]
+        if len(Psi) > h:                          # stages here that use the held input
+            C = np.cumsum(Y[h:], axis=0)
+            MC = M[h:] @ C
+            H[:nf, nf:] = (Yt @ MC.sum(axis=0)).reshape(nf, 3)
+            H[nf:, :nf] = H[:nf, nf:].T
+            H[nf:, nf:] = (C.transpose(0, 2, 1) @ MC).sum(axis=0)
+            f[nf:] = (C.transpose(0, 2, 1) @ g[h:, :, None]).sum(axis=0)[:, 0]
         return H, f
 
     def _direct(self, H, f, lo, hi) -> np.ndarray | None:
@@ -330,7 +331,8 @@ class LtvMpc:
             G = self._G_tail.copy()              # [x_m, u_held, 1] = G U + z0
             nf = 3 * h
             G[:6, :nf] = Psi[-1] @ Y[:h].transpose(1, 0, 2).reshape(6, nf)
-            G[:6, nf:] = Psi[-1] @ Y[h:].sum(axis=0)
+            if m > h:
+                G[:6, nf:] = Psi[-1] @ Y[h:].sum(axis=0)
             z0 = np.zeros(10)
             z0[:6], z0[9] = err[-1] + x_ref, 1.0
             LamG = Lam @ G
