@@ -11,6 +11,7 @@ is validated the same way, and refused with a reason that names the parameter.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import signal
 import statistics
@@ -343,12 +344,20 @@ class LocalLinks:
 class _LinkedPublisher:
     """A publisher on a `LocalLinks` topic: local callbacks first-hand, DDS when observed."""
 
+    RECOUNT_S = 0.25
+    """How often the DDS subscriber count is read again [s] (a matched subscriber is served
+    at most this late; reading it costs about as much as the local delivery)."""
+
     def __init__(self, links: LocalLinks, topic: str, publisher):
         self._links, self._topic, self._dds = links, topic, publisher
         self._callbacks = links.callbacks[topic]
+        self._observed, self._counted_at = False, -math.inf
 
     def publish(self, msg) -> None:
-        if self._dds.get_subscription_count():
+        now = time.monotonic()
+        if now - self._counted_at >= self.RECOUNT_S:
+            self._observed, self._counted_at = self._dds.get_subscription_count() > 0, now
+        if self._observed:
             self._dds.publish(msg)
         for callback in self._callbacks:
             callback(msg)

@@ -91,14 +91,12 @@ def set_quat(q, a) -> None:
 
 
 def finite(*arrays) -> bool:
-    """True if every value of every argument (floats or arrays) is finite."""
+    """True if every value of every argument (floats or arrays) is finite: their sum is (NaN
+    and inf propagate; a sum that overflows is refused too, for values beyond 1e307)."""
+    total = 0.0
     for a in arrays:
-        if isinstance(a, float):
-            if not math.isfinite(a):
-                return False
-        elif not np.isfinite(a).all():
-            return False
-    return True
+        total += a if isinstance(a, float) else float(np.sum(a))
+    return math.isfinite(total)
 
 
 @functools.lru_cache(maxsize=64)
