@@ -7,8 +7,8 @@ MPC solve + mapping, i.e. everything between two setpoints) median / p99 / max i
 into its parts, OSQP iterations, and the realtime factor of a full closed-loop scenario
 (simulator included) on one core. The first line holds host-speed yardsticks: the same code's
 step time scales with the small-numpy figure across VMs (2026-12-16: 0.65-0.69 s and 32 us on a
-host where 3275638's code took 6.9 ms against 2.6 ms on 2026-12-12; step median 2.2-2.4 ms
-there after that day's direct QP solve and tick-rate UKF).
+host where 3275638's code took 6.9 ms against 2.6 ms on 2026-12-12; step median 1.7-1.8 ms
+there after that day's third session).
 """
 from __future__ import annotations
 

@@ -308,9 +308,10 @@ class LtvMpc:
         sum_{j=1}^{N-1} |x_j - x_ref|^2_W + |x_N - x_ref|^2_P + sum_{j<N} |u_s(j) - u_ref_j|^2_R.
 
         stages: `discretize`'s (A, B, c, A_inv) for the model's stages (the last one holds to
-        the end), u_ref (n,3) per model stage. The head (the stages before both the model and
-        the input hold) is condensed stage by stage; the tail, where A, B, c and u are
-        constant, enters as one quadratic form in [x_m, u_held, 1] (`_tail_weight`).
+        the end); u_ref (N,3): the equilibrium input at each horizon stage. The head (the
+        stages before both the model and the input hold) is condensed stage by stage; the
+        tail, where A, B, c and u are constant, enters as one quadratic form in
+        [x_m, u_held, 1] (`_tail_weight`).
         """
         A, B, c, A_inv = stages
         L, N, h = len(A), self.N, self.Nc - 1

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 
 from coni_tracker.config import ControllerConfig
-from coni_tracker.preprocessing import ImuPreprocessor, alpha_meas_noise_std
+from coni_tracker.preprocessing import ImuPreprocessor
 from coni_tracker.types import ImuSample, PlatformEstimate, PlatformMeasurement
-from coni_tracker.ukf import PlatformUkf
+from coni_tracker.ukf import PlatformUkf, alpha_meas_std
 
 
 class PlatformPipeline:
@@ -25,9 +25,7 @@ class PlatformPipeline:
                     else None)
         self.last: PlatformMeasurement | None = None
         u = cfg.ukf
-        sigma_alpha = (alpha_meas_noise_std(u.sigma_omega, 1.0 / u.nominal_rate_hz,
-                                            pre.alpha_cutoff_hz)
-                       if u.sigma_alpha_auto else u.sigma_alpha)
+        sigma_alpha = alpha_meas_std(u, pre.alpha_cutoff_hz, u.sigma_omega)
         self._raw_P = np.diag([u.sigma_omega ** 2] * 3 + [sigma_alpha ** 2] * 3
                               + [u.sigma_a ** 2] * 3)
 

@@ -91,6 +91,15 @@ def measurement_noise(sigma_omega: float, sigma_alpha: float, sigma_a: float,
     return R
 
 
+def alpha_meas_std(cfg: UkfConfig, alpha_cutoff_hz: float, sigma_omega: float) -> float:
+    """Per-sample std of alpha_meas for gyro noise sigma_omega: that of the preprocessor's
+    derivative filter at the nominal rate (`alpha_meas_noise_std`) with sigma_alpha_auto, else
+    cfg.sigma_alpha."""
+    if cfg.sigma_alpha_auto:
+        return alpha_meas_noise_std(sigma_omega, 1.0 / cfg.nominal_rate_hz, alpha_cutoff_hz)
+    return cfg.sigma_alpha
+
+
 def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
     """Nearest symmetric positive definite matrix to A (paper 3.4, 'nearest-SPD correction').
 
@@ -252,7 +261,6 @@ class PlatformUkf:
         self._alpha_row = bool(cfg.use_alpha_meas)
         self._noise_std = (cfg.sigma_omega, cfg.sigma_a)    # per-sample gyro, accelerometer
         self._R_basis: dict[int, tuple] = {}                 # unit terms of R per n
-        self._alpha_per_gyro = alpha_meas_noise_std(1.0, self.dt_nominal, self.alpha_cutoff_hz)
         R = self._measurement_noise(1)
         self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
         self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
@@ -296,8 +304,7 @@ class PlatformUkf:
                 for unit in ((1.0 / root_n, 0.0, 0.0), (0.0, alpha_n, 0.0),
                              (0.0, 0.0, 1.0 / root_n)))
         sigma_omega, sigma_a = self._noise_std
-        self.sigma_alpha = (sigma_omega * self._alpha_per_gyro if cfg.sigma_alpha_auto
-                            else cfg.sigma_alpha)
+        self.sigma_alpha = alpha_meas_std(cfg, self.alpha_cutoff_hz, sigma_omega)
         unit_alpha = sigma_omega if cfg.sigma_alpha_auto else cfg.sigma_alpha
         R_w, R_al, R_a = basis
         return sigma_omega ** 2 * R_w + unit_alpha ** 2 * R_al + sigma_a ** 2 * R_a
