@@ -303,6 +303,12 @@ class LtvMpc:
             U = np.clip(base, lo[:self.nu], hi[:self.nu])
         return U, res.info.status, int(res.info.iter), ok
 
+    def equilibrium_inputs(self, model: Model, p_ref) -> np.ndarray:
+        """u_ref (N,3) at each horizon stage: the model's last stage holds to the end, stages
+        beyond the horizon are dropped."""
+        u_ref = model.equilibrium_input(p_ref)
+        return u_ref[np.minimum(np.arange(self.N), len(u_ref) - 1)]
+
     def qp(self, x0, p_ref, stages, u_ref, weights: Weights):
         """H, f of the condensed cost J(U) = U'HU + 2f'U + const over the horizon, eq. (3.6):
         sum_{j=1}^{N-1} |x_j - x_ref|^2_W + |x_N - x_ref|^2_P + sum_{j<N} |u_s(j) - u_ref_j|^2_R.
@@ -356,9 +362,7 @@ class LtvMpc:
         stages = discretize(model, cfg.dt)
         A, B, c, _ = stages
         self.stage0 = (A[0], B[0], c[0])
-        u_ref = model.equilibrium_input(p_ref)
-        if len(u_ref) < self.N:                 # the model's last stage holds to the end
-            u_ref = u_ref[np.minimum(np.arange(self.N), len(u_ref) - 1)]
+        u_ref = self.equilibrium_inputs(model, p_ref)
         H, f = self.qp(x0, p_ref, stages, u_ref, weights)
         lo, hi = self._bounds(u_ref[:self.Nc].copy(), tighten)
         U = self._direct(H, f, lo, hi) if cfg.direct_solve else None
@@ -375,5 +379,5 @@ class LtvMpc:
         return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(),
                            status=status, iterations=iterations,
                            solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok,
-                           _rollout=(np.asarray(x0, dtype=float), A, B, c,
+                           _rollout=(np.array(x0, dtype=float), A, B, c,
                                      Uc[self.stage_input]))

@@ -28,6 +28,8 @@ class _MeasuredPvKf(KalmanFilter):
         self.y = z - self.x[:6]
         self.S = P[:6, :6] + self.R
         self.K = solve_right_spd(P[:, :6], self.S)
+        self.SI = None                         # not kept; the likelihoods follow y and S
+        self._log_likelihood = self._likelihood = self._mahalanobis = None
         self.x = self.x + self.K @ self.y
         P = P - self.K @ P[:6]
         self.P = 0.5 * (P + P.T)

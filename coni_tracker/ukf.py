@@ -3,8 +3,9 @@
 Built on filterpy's `UnscentedKalmanFilter` with `MerweScaledSigmaPoints` (eqs. 2.6-2.9); the
 square root handed to the sigma points repairs a covariance that is not positive definite.
 `_BatchedUkf` runs filterpy's equations with the models applied to all sigma points at once and
-takes the sigma points from the Cholesky factor of the symmetrised P (one numpy Cholesky per
-predict and per update, instead of five scipy calls per measurement).
+takes the sigma points from the Cholesky factor of the symmetrised P (one LAPACK Cholesky,
+`linalg.upper_cholesky`, per predict and per update, instead of five scipy calls per
+measurement).
 """
 from __future__ import annotations
 
@@ -181,11 +182,12 @@ class _BatchedUkf(UnscentedKalmanFilter):
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
     def update(self, z) -> None:
-        """Eq. (2.9); K = Pxz S^-1 by a Cholesky solve (S is SPD: R is), so `SI` stays unset."""
+        """Eq. (2.9); K = Pxz S^-1 by a Cholesky solve (S is SPD: R is); `SI` is not kept."""
         self.sigmas_h = self.hx(self.sigmas_f)
         zp, self.S = unscented_transform(self.sigmas_h, self.Wm, self.Wc, self.R)
         Pxz = ((self.sigmas_f - self.x) * self.Wc[:, None]).T @ (self.sigmas_h - zp)
         self.K = solve_right_spd(Pxz, self.S)
+        self.SI = None
         self.y = z - zp
         self.x = self.x + self.K @ self.y
         self.P = self.P - self.K @ (self.S @ self.K.T)

@@ -190,10 +190,12 @@ def _brute_force_qp(mpc, x0, p_ref, model, weights):
 
 
 @pytest.mark.parametrize('stages, horizons', [(1, (60, 25)), (21, (60, 25)), (40, (60, 25)),
-                                              (60, (60, 25)), (21, (60, 60)), (5, (30, 1))])
+                                              (60, (60, 25)), (21, (60, 60)), (5, (30, 1)),
+                                              (70, (60, 25)), (8, (5, 5))])
 def test_condensed_cost_equals_the_rolled_out_objective(stages, horizons):
     """`LtvMpc.qp` (head condensed stage by stage, tail as one quadratic form) against the
-    objective built by brute-force rollouts, for models with 1..N stages and both holds."""
+    objective built by brute-force rollouts, for models with 1 to more than N stages and
+    control horizons 1, 25 and N."""
     cfg = replace(CFG, **{'mpc.horizon': horizons[0], 'mpc.control_horizon': horizons[1]})
     tau = np.arange(stages)[:, None] * 0.01
     omega = np.array([0.3, -0.4, 1.5]) + tau * np.array([0.5, 0.2, -2.0])
@@ -203,8 +205,7 @@ def test_condensed_cost_equals_the_rolled_out_objective(stages, horizons):
     mpc = LtvMpc(cfg.mpc, cfg.vehicle)
     x0, p_ref = np.array([0.9, 0.1, 1.3, 0.2, -0.1, 0.05]), np.array([1.0, 0.0, 1.5])
     w = _weights(cfg)
-    u_ref = model.equilibrium_input(p_ref)
-    u_ref = u_ref[np.minimum(np.arange(mpc.N), stages - 1)]
+    u_ref = mpc.equilibrium_inputs(model, p_ref)                  # as `LtvMpc.solve` does
     H, f = mpc.qp(x0, p_ref, discretize(model, cfg.mpc.dt), u_ref, w)
     H_ref, f_ref = _brute_force_qp(mpc, x0, p_ref, model, w)
     scale = np.abs(H_ref).max()

@@ -92,7 +92,8 @@ def set_quat(q, a) -> None:
 
 def finite(*arrays) -> bool:
     """True if every value of every argument (floats or arrays) is finite: their sum is (NaN
-    and inf propagate; a sum that overflows is refused too, for values beyond 1e307)."""
+    and inf propagate; a sum that overflows is refused too: values near the dtype's maximum,
+    1.8e308 for float64, 3.4e38 for float32)."""
     total = 0.0
     for a in arrays:
         total += a if isinstance(a, float) else float(np.sum(a))
