@@ -3,9 +3,10 @@
     python benchmarks/bench_controller.py [--scenario high_dynamic] [--repeat 3]
 
 Prints, for the default config (Np = 60): the controller step (preprocess + UKF + scheduling +
-MPC solve + mapping, i.e. everything between two setpoints) median / p99 / max in ms, the split
-into its parts, OSQP iterations, and the realtime factor of a full closed-loop scenario
-(simulator included) on one core. The first line holds host-speed yardsticks: the same code's
+MPC solve + mapping, i.e. everything between two setpoints) median / p99 / max in ms, its MPC
+part, OSQP iterations, and the realtime factor of a full closed-loop scenario (simulator
+included) on one core. `--split` adds a pass with the main parts timed in the loop (mean ms per
+step; the timers add a few percent). The first line holds host-speed yardsticks: the same code's
 step time scales with the small-numpy figure across VMs (2026-12-16: 0.65-0.69 s and 32 us on a
 host where 3275638's code took 6.9 ms against 2.6 ms on 2026-12-12; step median 1.7-1.8 ms
 there after that day's third session).
@@ -13,8 +14,11 @@ there after that day's third session).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import platform
 import time
+from unittest import mock
 
 import numpy as np
 
@@ -42,10 +46,55 @@ def host_reference() -> tuple[float, float]:
     return py, small
 
 
+def split_parts():
+    """(label, owner, attribute) of the parts `--split` times; indented labels are inside the
+    one above them."""
+    from coni_tracker import controller, mpc, preprocessing, scheduling, ukf
+    from coni_tracker.mapping import SetpointMapper
+    return [
+        ('IMU path (per step: 2 samples)', controller.OnboardStack, 'on_imu'),
+        ('  preprocessing', preprocessing.ImuPreprocessor, 'update'),
+        ('  UKF filter update', ukf.PlatformUkf, '_filter_update'),
+        ('UKF preview', ukf.PlatformUkf, 'preview'),
+        ('relative-state filter', controller.CgsMpcController, '_filtered_state'),
+        ('scheduling', scheduling.GainScheduler, 'update'),
+        ('platform model', controller, 'platform_model'),
+        ('MPC solve', mpc.LtvMpc, 'solve'),
+        ('  discretisation', mpc, 'discretize'),
+        ('  head condensing', mpc.LtvMpc, 'condense'),
+        ('  head cost', mpc.LtvMpc, '_cost'),
+        ('  held tail', mpc, '_tail_weight'),
+        ('  direct solve', mpc.LtvMpc, '_direct'),
+        ('  OSQP', mpc.LtvMpc, '_osqp'),
+        ('mapping', SetpointMapper, 'map'),
+    ]
+
+
+@contextlib.contextmanager
+def timed(parts, seconds: dict):
+    """Patch each part with a wrapper that adds its wall time to seconds[label]."""
+    def wrap(label, f):
+        @functools.wraps(f)
+        def timer(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                seconds[label] += time.perf_counter() - t0
+        return timer
+
+    with contextlib.ExitStack() as stack:
+        for label, owner, name in parts:
+            seconds[label] = 0.0
+            stack.enter_context(mock.patch.object(owner, name, wrap(label, getattr(owner, name))))
+        yield
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='high_dynamic')
     p.add_argument('--repeat', type=int, default=3)
+    p.add_argument('--split', action='store_true', help='also time the main parts in the loop')
     args = p.parse_args()
     limit_blas_threads()
     from coni_tracker.config import ControllerConfig
@@ -96,6 +145,18 @@ def main() -> None:
     print(f'  of which MPC (model, condense, OSQP): median {np.median(mpc_ms):.3f}  p99 '
           f'{np.percentile(mpc_ms, 99):.3f}; OSQP iterations median {np.median(iters):.0f} '
           f'p99 {np.percentile(iters, 99):.0f}')
+
+    if args.split:
+        seconds: dict[str, float] = {}
+        stack = OnboardStack(cfg, scenario.reference.position, scenario.reference.yaw)
+        with timed(split_parts(), seconds):
+            for k, batch in enumerate(steps):
+                for m in batch:
+                    (stack.on_imu if isinstance(m, ImuSample) else stack.on_relative_state)(m)
+                stack.step(k * cfg.mpc.dt)
+        print('in-loop split [mean ms per step]:')
+        for label, value in seconds.items():
+            print(f'  {label:34s} {1e3 * value / len(steps):.3f}')
 
     # 2. closed loop, simulator included
     t0 = time.perf_counter()
