@@ -263,6 +263,7 @@ class PlatformUkf:
         self._alpha_row = bool(cfg.use_alpha_meas)
         self._noise_std = (cfg.sigma_omega, cfg.sigma_a)    # per-sample gyro, accelerometer
         self._R_basis: dict[int, tuple] = {}                 # unit terms of R per n
+        self._R_of_n: dict[int, np.ndarray] = {}             # R per n at _noise_std
         R = self._measurement_noise(1)
         self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
         self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
@@ -289,10 +290,13 @@ class PlatformUkf:
         self._preview_FQ: tuple | None = None   # (h, F(h), Q(h)) of the last preview
 
     def _measurement_noise(self, n: int) -> np.ndarray:
-        """R of the mean of n measurements at the current per-sample noise stds; sets
-        sigma_alpha (per sample, derived when auto). R is linear in the three variances, so it
-        is sigma_omega^2 R_w + sigma_alpha^2 R_al + sigma_a^2 R_a with the unit terms cached
-        per n (with sigma_alpha_auto the alpha_meas std is proportional to the gyro's)."""
+        """R of the mean of n measurements at the current per-sample noise stds (cached until
+        they change); sets sigma_alpha (per sample, derived when auto). R is linear in the
+        three variances: sigma_omega^2 R_w + sigma_alpha^2 R_al + sigma_a^2 R_a, the unit terms
+        cached per n (with sigma_alpha_auto the alpha_meas std is proportional to the gyro's)."""
+        R = self._R_of_n.get(n)
+        if R is not None:
+            return R
         cfg = self.cfg
         basis = self._R_basis.get(n)
         if basis is None:
@@ -309,7 +313,8 @@ class PlatformUkf:
         self.sigma_alpha = alpha_meas_std(cfg, self.alpha_cutoff_hz, sigma_omega)
         unit_alpha = sigma_omega if cfg.sigma_alpha_auto else cfg.sigma_alpha
         R_w, R_al, R_a = basis
-        return sigma_omega ** 2 * R_w + unit_alpha ** 2 * R_al + sigma_a ** 2 * R_a
+        R = self._R_of_n[n] = sigma_omega ** 2 * R_w + unit_alpha ** 2 * R_al + sigma_a ** 2 * R_a
+        return R
 
     def _adapt_noise(self, meas: PlatformMeasurement) -> None:
         """Track the sensors' noise (`NoiseMonitor`) and rescale R every 20 samples.
@@ -323,6 +328,7 @@ class PlatformUkf:
             s_w = self.gyro_noise.scale(cfg.sigma_omega)
             s_a = self.accel_noise.scale(cfg.sigma_a)
             self._noise_std = (cfg.sigma_omega * math.sqrt(s_w), cfg.sigma_a * math.sqrt(s_a))
+            self._R_of_n.clear()
 
     def _open_for_step(self, z: np.ndarray) -> None:
         """Let a_app follow a step (a UGV launching or braking) at once.
@@ -476,8 +482,9 @@ class PlatformUkf:
         that the tick's last measurement updates with. The first call (and the first after a
         gap > reset_gap_s) initialises the state. Refused (counted in `rejected`): non-finite
         values, meas.t not after the last measurement or before the filter time."""
-        vectors = (meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G)
-        if not math.isfinite(meas.t) or not np.isfinite(vectors).all():
+        w, al, a, f = (np.asarray(v, dtype=float)
+                       for v in (meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G))
+        if not math.isfinite(meas.t + float(w.sum() + al.sum() + a.sum() + f.sum())):  # NaN, inf
             self.rejected += 1
             return False
         if self.t is None:
