@@ -211,9 +211,9 @@ class Simulator:
         """Ground truth at the current time (for evaluation; a controller must not use it)."""
         t = self._t
         kin = self._kin_last     # the batch of `advance` usually ends at t: reuse its last row
-        if kin is None or abs(float(kin.t) - t) > _T_EPS:
-            kin = self.ugv.kinematics(t)
-        ugv = UgvTruth(**{**kin.__dict__, 't': t, 'p_W_G': self.ugv.position(t)})
+        if kin is not None and abs(float(kin.t) - t) > _T_EPS:
+            kin = None
+        ugv = self.ugv.state(t, kin)
         uav = self.uav.truth()
         p_G_A, v_G_A, q_G_A, R_G_A = self._relative_truth(t, ugv)
         R_G_W = ugv.R_W_G.T

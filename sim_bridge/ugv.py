@@ -158,10 +158,12 @@ class UgvTrajectory:
                         alpha_G=alpha_G, a_app_G=apparent_acceleration(R_W_G, a_W_G),
                         rpy=rpy, speed=v)
 
-    def state(self, t: float) -> UgvTruth:
-        """Full truth at one time t, including the position p_W_G."""
-        kin = self.kinematics(float(t))
-        return UgvTruth(**{**kin.__dict__, 'p_W_G': self.position(float(t))})
+    def state(self, t: float, kinematics: UgvTruth | None = None) -> UgvTruth:
+        """Full truth at one time t, including the position p_W_G; `kinematics`: this model's
+        `kinematics` at t, if the caller has evaluated it already."""
+        t = float(t)
+        kin = self.kinematics(t) if kinematics is None else kinematics
+        return UgvTruth(**{**kin.__dict__, 't': t, 'p_W_G': self.position(t)})
 
     def displacement(self, t0: float, t1: float) -> np.ndarray:
         """Integral of v_W_G over [t0, t1] (composite Gauss-Legendre, split at boundaries)."""
