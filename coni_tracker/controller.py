@@ -15,6 +15,7 @@ import numpy as np
 from coni_tracker.config import ControllerConfig
 from coni_tracker.frames import E3, GRAVITY, quat_to_rot
 from coni_tracker.latency import LatencyPredictor
+from coni_tracker.linalg import finite
 from coni_tracker.mapping import SetpointMapper
 from coni_tracker.mpc import LtvMpc, Model, MpcSolution, discretize, platform_model
 from coni_tracker.platform import PlatformPipeline
@@ -76,9 +77,8 @@ class CgsMpcController:
     def set_relative_state(self, rs: RelativeState) -> bool:
         """Accept a finite, time-ordered relative state; otherwise count it and return False."""
         p, v, q = (np.asarray(a, dtype=float) for a in (rs.p_G_A, rs.v_G_A, rs.q_G_A))
-        finite = math.isfinite(rs.t + float(p.sum() + v.sum() + q.sum()))  # any NaN or inf
         newer = self.state is None or rs.t > self.state.t
-        if not (finite and newer and p.shape == v.shape == (3,) and q.shape == (4,)
+        if not (finite(rs.t, p, v, q) and newer and p.shape == v.shape == (3,) and q.shape == (4,)
                 and float(q @ q) > 0.25):
             self.rejected += 1
             return False

@@ -20,6 +20,7 @@ import numpy as np
 
 from coni_tracker.config import PreprocessConfig
 from coni_tracker.frames import cross, rpy_to_rot
+from coni_tracker.linalg import finite
 from coni_tracker.types import ImuSample, PlatformMeasurement
 
 
@@ -137,7 +138,7 @@ class ImuPreprocessor:
         t = float(sample.t)
         gyro = np.asarray(sample.gyro, dtype=float)
         accel = np.asarray(sample.accel, dtype=float)
-        if not math.isfinite(t + float(gyro.sum() + accel.sum())):   # any NaN or inf
+        if not finite(t, gyro, accel):
             self.rejected_nonfinite += 1
             return None
         if self.t is not None and t <= self.t:

@@ -17,7 +17,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.frames import skew
-from coni_tracker.linalg import solve_right_spd, upper_cholesky
+from coni_tracker.linalg import finite, solve_right_spd, upper_cholesky
 from coni_tracker.noise_monitor import NoiseMonitor
 from coni_tracker.preprocessing import alpha_meas_noise_std, compensation
 from coni_tracker.types import PlatformEstimate, PlatformMeasurement
@@ -482,9 +482,7 @@ class PlatformUkf:
         that the tick's last measurement updates with. The first call (and the first after a
         gap > reset_gap_s) initialises the state. Refused (counted in `rejected`): non-finite
         values, meas.t not after the last measurement or before the filter time."""
-        w, al, a, f = (np.asarray(v, dtype=float)
-                       for v in (meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G))
-        if not math.isfinite(meas.t + float(w.sum() + al.sum() + a.sum() + f.sum())):  # NaN, inf
+        if not finite(meas.t, meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G):
             self.rejected += 1
             return False
         if self.t is None:

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from coni_tracker.linalg import solve_right_spd, upper_cholesky
+from coni_tracker.linalg import finite, solve_right_spd, upper_cholesky
 
 RNG = np.random.default_rng(3)
 X = RNG.standard_normal((9, 9))
@@ -34,3 +34,10 @@ def test_solve_right_spd_matches_the_inverse_and_falls_back_when_not_spd():
     singular = np.diag([1.0, 2.0, 0.0])                   # not positive definite: pinv
     np.testing.assert_allclose(solve_right_spd(np.array([1.0, 4.0, 3.0]), singular),
                                [1.0, 2.0, 0.0])
+
+
+def test_finite_takes_numbers_arrays_and_sequences():
+    assert finite(1.0, 2, np.ones(3), [0.5, -1.0], np.eye(3, dtype=np.float32))
+    assert not finite(0.0, [1.0, float('nan')])
+    assert not finite(np.array([np.inf, -np.inf]))                  # inf - inf is NaN
+    assert not finite(float('inf'), np.zeros(3))

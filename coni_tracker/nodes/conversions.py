@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from coni_tracker.frames import quat_to_rot, yaw_of
+from coni_tracker.linalg import finite
 from coni_tracker.preprocessing import compensation
 from coni_tracker.types import (
     ImuSample,
@@ -88,16 +89,6 @@ def quat(q) -> np.ndarray:
 def set_quat(q, a) -> None:
     """Write [w, x, y, z] into a geometry_msgs/Quaternion."""
     q.w, q.x, q.y, q.z = float(a[0]), float(a[1]), float(a[2]), float(a[3])
-
-
-def finite(*arrays) -> bool:
-    """True if every value of every argument (floats or arrays) is finite: their sum is (NaN
-    and inf propagate; a sum that overflows is refused too: values near the dtype's maximum,
-    1.8e308 for float64, 3.4e38 for float32)."""
-    total = 0.0
-    for a in arrays:
-        total += a if isinstance(a, float) else float(np.sum(a))
-    return math.isfinite(total)
 
 
 @functools.lru_cache(maxsize=64)
