@@ -92,13 +92,15 @@ def measurement_noise(sigma_omega: float, sigma_alpha: float, sigma_a: float,
     return R
 
 
-def alpha_meas_std(cfg: UkfConfig, alpha_cutoff_hz: float, sigma_omega: float) -> float:
-    """Per-sample std of alpha_meas for gyro noise sigma_omega: that of the preprocessor's
-    derivative filter at the nominal rate (`alpha_meas_noise_std`) with sigma_alpha_auto, else
-    cfg.sigma_alpha."""
+def alpha_meas_std(cfg: UkfConfig, alpha_cutoff_hz: float, sigma_omega: float,
+                   n_mean: int = 1) -> float:
+    """Std of alpha_meas, or of the mean of n_mean consecutive ones, for gyro noise
+    sigma_omega: that of the preprocessor's derivative filter at the nominal rate
+    (`alpha_meas_noise_std`) with sigma_alpha_auto, else cfg.sigma_alpha / sqrt(n_mean)."""
     if cfg.sigma_alpha_auto:
-        return alpha_meas_noise_std(sigma_omega, 1.0 / cfg.nominal_rate_hz, alpha_cutoff_hz)
-    return cfg.sigma_alpha
+        return alpha_meas_noise_std(sigma_omega, 1.0 / cfg.nominal_rate_hz, alpha_cutoff_hz,
+                                    n_mean=n_mean)
+    return cfg.sigma_alpha / math.sqrt(n_mean)
 
 
 def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
@@ -262,7 +264,10 @@ class PlatformUkf:
         self.alpha_cutoff_hz = float(alpha_cutoff_hz)
         self._alpha_row = bool(cfg.use_alpha_meas)
         self._noise_std = (cfg.sigma_omega, cfg.sigma_a)    # per-sample gyro, accelerometer
-        self._R_basis: dict[int, tuple] = {}                 # unit terms of R per n
+        self._R_units = tuple(                               # R at unit variances
+            measurement_noise(*unit, None if self.lever_arm_in_ukf else self.r_G,
+                              self._alpha_row)
+            for unit in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
         self._R_of_n: dict[int, np.ndarray] = {}             # R per n at _noise_std
         R = self._measurement_noise(1)
         self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
@@ -291,29 +296,18 @@ class PlatformUkf:
 
     def _measurement_noise(self, n: int) -> np.ndarray:
         """R of the mean of n measurements at the current per-sample noise stds (cached until
-        they change); sets sigma_alpha (per sample, derived when auto). R is linear in the
-        three variances: sigma_omega^2 R_w + sigma_alpha^2 R_al + sigma_a^2 R_a, the unit terms
-        cached per n (with sigma_alpha_auto the alpha_meas std is proportional to the gyro's)."""
+        they change); sets sigma_alpha (per sample). R is linear in the three variances, so it
+        is a sum of the unit terms `_R_units` scaled by the variances of the mean."""
         R = self._R_of_n.get(n)
         if R is not None:
             return R
         cfg = self.cfg
-        basis = self._R_basis.get(n)
-        if basis is None:
-            r = None if self.lever_arm_in_ukf else self.r_G
-            alpha_n = (alpha_meas_noise_std(1.0, self.dt_nominal, self.alpha_cutoff_hz,
-                                            n_mean=n) if cfg.sigma_alpha_auto
-                       else 1.0 / math.sqrt(n))
-            root_n = math.sqrt(n)
-            basis = self._R_basis[n] = tuple(
-                measurement_noise(*unit, r, self._alpha_row)
-                for unit in ((1.0 / root_n, 0.0, 0.0), (0.0, alpha_n, 0.0),
-                             (0.0, 0.0, 1.0 / root_n)))
         sigma_omega, sigma_a = self._noise_std
         self.sigma_alpha = alpha_meas_std(cfg, self.alpha_cutoff_hz, sigma_omega)
-        unit_alpha = sigma_omega if cfg.sigma_alpha_auto else cfg.sigma_alpha
-        R_w, R_al, R_a = basis
-        R = self._R_of_n[n] = sigma_omega ** 2 * R_w + unit_alpha ** 2 * R_al + sigma_a ** 2 * R_a
+        alpha_n = alpha_meas_std(cfg, self.alpha_cutoff_hz, sigma_omega, n_mean=n)
+        R_w, R_al, R_a = self._R_units
+        R = self._R_of_n[n] = (sigma_omega ** 2 / n) * R_w + alpha_n ** 2 * R_al + (
+            sigma_a ** 2 / n) * R_a
         return R
 
     def _adapt_noise(self, meas: PlatformMeasurement) -> None:
