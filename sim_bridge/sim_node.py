@@ -426,8 +426,13 @@ class SimNode(DiagnosedNode):
             self._wall0 += (target - self.sim.t) / self.rt_factor
 
     def _publish(self, msgs) -> None:
-        """Sensor messages (in time order), truth on its grid, then /clock."""
+        """/clock, then the sensor messages (in time order) and truth on its grid: a
+        controller ticking on /clock has its tick due before the tick's data arrives."""
         ugv, uav = self.frames['ugv'], self.frames['uav']
+        t = self.sim.t
+        if t + _EPS >= self._next_clock * self.period:
+            self.pub_clock.publish(Clock(clock=sec_to_stamp(t)))
+            self._next_clock = math.floor(t / self.period + 1e-6) + 1
         for m in msgs:
             if isinstance(m, ImuSample):
                 self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
@@ -436,15 +441,11 @@ class SimNode(DiagnosedNode):
                 m = self._external_relative(m.t)
             if m is not None:
                 self.pub_rel.publish(relative_state_to_odom(m, ugv, uav, *self._rel_sigma))
-        t = self.sim.t
         if t + _EPS >= self._next_truth / self.truth_rate and self._truth_wanted():
             self._publish_truth()
             self._next_truth = math.floor(t * self.truth_rate + 1e-6) + 1
         if self.endpoint is not None and self.endpoint.telemetry_due(t):
             self.endpoint.send_telemetry(t, self.sim.uav.truth())
-        if t + _EPS >= self._next_clock * self.period:
-            self.pub_clock.publish(Clock(clock=sec_to_stamp(t)))
-            self._next_clock = math.floor(t / self.period + 1e-6) + 1
 
     def _truth_wanted(self) -> bool:
         return any(p.get_subscription_count() for p in (self.pub_ugv, self.pub_uav,
