@@ -2,10 +2,12 @@
 
     python benchmarks/bench_controller.py [--scenario high_dynamic] [--repeat 3]
 
-Prints, for the default config (Np = 60): the controller step (preprocess + UKF + scheduling +
-MPC solve + mapping, i.e. everything between two setpoints) median / p99 / max in ms, its MPC
-part, OSQP iterations, and the realtime factor of a full closed-loop scenario (simulator
-included) on one core. `--split` adds a pass with the main parts timed in the loop (mean ms per
+Prints, for the default config (Np = 60): the controller's compute per period (preprocess +
+UKF + scheduling + MPC + mapping, i.e. everything between two setpoints) median / p99 / max in
+ms; the part of it between the period's data and its setpoint (the IMU samples and `step`;
+the QP is prepared after the setpoint, as mpc_node does: mpc.prepare_ahead); its MPC part,
+OSQP iterations, and the realtime factor of a full closed-loop scenario (simulator included)
+on one core. `--split` adds a pass with the main parts timed in the loop (mean ms per
 step; the timers add a few percent). The first line holds host-speed yardsticks: the same code's
 step time scales with the small-numpy figure across VMs (2026-12-16: 0.65-0.69 s and 32 us on a
 host where 3275638's code took 6.9 ms against 2.6 ms on 2026-12-12; step median 1.7-1.8 ms
@@ -57,13 +59,14 @@ def split_parts():
         ('  UKF filter update', ukf.PlatformUkf, '_filter_update'),
         ('UKF preview', ukf.PlatformUkf, 'preview'),
         ('relative-state filter', controller.CgsMpcController, '_filtered_state'),
-        ('scheduling', scheduling.GainScheduler, 'update'),
+        ('scheduling', scheduling.GainScheduler, 'next'),
         ('platform model', controller, 'platform_model'),
-        ('MPC solve', mpc.LtvMpc, 'solve'),
+        ('MPC prepare (after the setpoint)', mpc.LtvMpc, 'prepare'),
         ('  discretisation', mpc, 'discretize'),
         ('  head condensing', mpc.LtvMpc, 'condense'),
         ('  head cost', mpc.LtvMpc, '_cost'),
         ('  held tail', mpc, '_tail_weight'),
+        ('MPC finish (in the step)', mpc.LtvMpc, 'finish'),
         ('  direct solve', mpc.LtvMpc, '_direct'),
         ('  OSQP', mpc.LtvMpc, '_osqp'),
         ('mapping', SetpointMapper, 'map'),
@@ -124,7 +127,7 @@ def main() -> None:
             (stack.on_imu if isinstance(m, ImuSample) else stack.on_relative_state)(m)
         sp = stack.step(sim.t)
         msgs = sim.advance(sp, cfg.mpc.dt)
-    total, mpc_ms, iters = [], [], []
+    total, critical, mpc_ms, iters = [], [], [], []
     for _ in range(args.repeat):
         stack = OnboardStack(cfg, scenario.reference.position, scenario.reference.yaw)
 
@@ -133,16 +136,22 @@ def main() -> None:
             for m in batch:
                 (stack.on_imu if isinstance(m, ImuSample) else stack.on_relative_state)(m)
             stack.step(k * cfg.mpc.dt)
+            t1 = time.perf_counter()
+            stack.controller.prepare()
             total.append(1e3 * (time.perf_counter() - t0))
+            critical.append(1e3 * (t1 - t0))
             sol = stack.controller.report.solution
             if sol is not None:
                 mpc_ms.append(sol.solve_ms)
                 iters.append(sol.iterations)
 
     total = np.array(total[len(steps) // 20:])
-    print(f'controller step [ms]: median {np.median(total):.3f}  p99 '
+    critical = np.array(critical[len(steps) // 20:])
+    print(f'controller compute per period [ms]: median {np.median(total):.3f}  p99 '
           f'{np.percentile(total, 99):.3f}  max {total.max():.3f}  (n={len(total)})')
-    print(f'  of which MPC (model, condense, OSQP): median {np.median(mpc_ms):.3f}  p99 '
+    print(f'  of which data -> setpoint (IMU samples + step): median {np.median(critical):.3f}  '
+          f'p99 {np.percentile(critical, 99):.3f}; the rest is the next QP\'s preparation')
+    print(f'  of which MPC (prepare + finish): median {np.median(mpc_ms):.3f}  p99 '
           f'{np.percentile(mpc_ms, 99):.3f}; OSQP iterations median {np.median(iters):.0f} '
           f'p99 {np.percentile(iters, 99):.0f}')
 
@@ -154,6 +163,7 @@ def main() -> None:
                 for m in batch:
                     (stack.on_imu if isinstance(m, ImuSample) else stack.on_relative_state)(m)
                 stack.step(k * cfg.mpc.dt)
+                stack.controller.prepare()
         print('in-loop split [mean ms per step]:')
         for label, value in seconds.items():
             print(f'  {label:34s} {1e3 * value / len(steps):.3f}')

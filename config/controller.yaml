@@ -88,6 +88,7 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   state_timeout: 0.1  # older relative states give a hold setpoint (hover, no rates) [s] range [0.01, 10.0]
   latency: 0.0  # known total loop latency to compensate (relative-state age plus setpoint-to-actuation delay), rounded to whole periods dt: the relative state and attitude are predicted forward over the setpoints still in flight (coni_tracker/latency.py); 0: off [s] range [0.0, 0.2]
   direct_solve: true  # when the unconstrained optimum (one Cholesky solve) satisfies every constraint it is the QP's exact solution and OSQP is skipped; off: OSQP every step
+  prepare_ahead: true  # build each step's QP between steps, from the previous step's platform estimate (omega and the weights; alpha to first order, a_app, d and the state enter fresh): the step itself then only solves. Off: from the newest estimate, in the step
   max_iter: 400  # OSQP iteration limit range [10, 100000]
   eps_abs: 0.0001  # OSQP absolute tolerance range [1e-09, 1.0]
   eps_rel: 0.0001  # OSQP relative tolerance range [1e-09, 1.0]

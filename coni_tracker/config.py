@@ -192,6 +192,11 @@ class MpcConfig:
     direct_solve: bool = param(True, doc='when the unconstrained optimum (one Cholesky solve) '
                                          'satisfies every constraint it is the QP\'s exact '
                                          'solution and OSQP is skipped; off: OSQP every step')
+    prepare_ahead: bool = param(True, doc='build each step\'s QP between steps, from the '
+                                          'previous step\'s platform estimate (omega and the '
+                                          'weights; alpha to first order, a_app, d and the '
+                                          'state enter fresh): the step itself then only '
+                                          'solves. Off: from the newest estimate, in the step')
     max_iter: int = param(400, 10, 100000, '', 'OSQP iteration limit')
     eps_abs: float = param(1e-4, 1e-9, 1.0, '', 'OSQP absolute tolerance')
     eps_rel: float = param(1e-4, 1e-9, 1.0, '', 'OSQP relative tolerance')

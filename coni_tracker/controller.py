@@ -1,8 +1,12 @@
 """The CGS-MPC controller: relative state + platform estimate -> thrust and body rates.
 
-One `step(t)` = relative-state filter, gain scheduling (eqs. 3.7-3.8), the LTV model with
-compensation (eqs. 3.1-3.3), uncertainty tightening, the MPC solve and the setpoint mapping.
-The Table 5 variants are switches of this one class (`ControllerConfig.variant`).
+One control step = gain scheduling (eqs. 3.7-3.8), the LTV model with compensation (eqs.
+3.1-3.3) and the condensed QP (`prepare`), then the relative-state filter, uncertainty
+tightening, the MPC solve and the setpoint mapping (`step`). With mpc.prepare_ahead the first
+part runs between steps, from the platform estimate of the previous step (its omega and alpha
+extrapolated by one period), so that the time from the newest measurements to the setpoint
+is only the second part; a_app, d and the relative state always enter fresh. The Table 5
+variants are switches of this one class (`ControllerConfig.variant`).
 """
 from __future__ import annotations
 
@@ -13,11 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coni_tracker.config import ControllerConfig
-from coni_tracker.frames import E3, GRAVITY, quat_to_rot
+from coni_tracker.frames import E3, GRAVITY, cross, quat_to_rot
 from coni_tracker.latency import LatencyPredictor
 from coni_tracker.linalg import finite
 from coni_tracker.mapping import SetpointMapper
-from coni_tracker.mpc import LtvMpc, Model, MpcSolution, discretize, platform_model
+from coni_tracker.mpc import LtvMpc, MpcSolution, PreparedQp, affine_term, platform_model
 from coni_tracker.platform import PlatformPipeline
 from coni_tracker.relative_filter import RelativeStateFilter
 from coni_tracker.scheduling import GainScheduler, Weights
@@ -40,6 +44,19 @@ class StepReport:
     solution: MpcSolution | None = None
     saturated: bool = False
     compute_ms: float = 0.0
+    """Time of `step` itself (with a `prepare` it had to do)."""
+    prepare_ms: float = 0.0
+    """Time of the `prepare` this step used, wherever it ran."""
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A QP prepared for the next step and what it was prepared from."""
+    static: bool                  # for the static-gravity model (platform estimate stale)
+    p_ref: np.ndarray             # the reference object it was built for
+    alpha_G: np.ndarray           # the alpha in its Euler term
+    weights: Weights
+    qp: PreparedQp
 
 
 class CgsMpcController:
@@ -64,6 +81,8 @@ class CgsMpcController:
         self.rejected = 0
         self.report = StepReport()
         self._applied: tuple | None = None   # (A0, B0, c0, u applied) of the previous step
+        self._used: PlatformEstimate | None = None   # the previous step's platform estimate
+        self._prepared: _Prepared | None = None
         self._new_state = False
         self.activity = 0.0                  # recent fraction of clipped setpoints
 
@@ -90,12 +109,11 @@ class CgsMpcController:
         if est is not None:
             self.platform = est
 
-    def _horizon_params(self, est: PlatformEstimate):
-        """omega (n,3), alpha and a_app (3,) over the distinct stages of the horizon (the last
-        one holds to its end): frozen (one stage), or omega extrapolated with alpha up to
-        preview_time."""
-        omega = est.omega_G + self._preview_tau * est.alpha_G
-        return omega, est.alpha_G, est.a_app_G
+    def _horizon_params(self, est: PlatformEstimate, shift: float):
+        """omega (n,3) and alpha (3,) over the distinct stages of the horizon (the last one
+        holds to its end), `shift` seconds after the estimate: frozen (one stage), or omega
+        extrapolated with alpha up to preview_time."""
+        return est.omega_G + (self._preview_tau + shift) * est.alpha_G, est.alpha_G
 
     def _tightening(self, est: PlatformEstimate) -> float:
         """1-sigma feed-forward uncertainty: a_app plus the Euler term at the reference."""
@@ -104,6 +122,26 @@ class CgsMpcController:
         var_alpha = P[3:6, 3:6].trace() / 3.0
         sigma = np.sqrt(var_a + var_alpha * float(self.p_ref @ self.p_ref))
         return float(min(self.cfg.mpc.tighten_gain * sigma, self.cfg.mpc.tighten_max))
+
+    def prepare(self) -> None:
+        """Prepare the next step's QP now (mpc.prepare_ahead), from the platform estimate the
+        previous step used; call it between steps, when there is time. `step` does it itself
+        when it was not called, with the same result."""
+        if (self.cfg.mpc.prepare_ahead and self._prepared is None
+                and self._used is not None):
+            self._prepared = self._prepare(self._used, self.cfg.mpc.dt)
+
+    def _prepare(self, est: PlatformEstimate, shift: float) -> _Prepared:
+        """Weights (from the scheduling inputs as they are now), model matrices and the QP."""
+        cfg = self.cfg
+        static = est is _STATIC
+        sigma_d = self.filter.noise_excess() if cfg.relative_filter.enabled else 0.0
+        weights = self.scheduler.next(est, sigma_d, self.activity)
+        omega, alpha = self._horizon_params(est, shift)
+        model = platform_model(omega, alpha, est.a_app_G, weights, cfg.scheduling,
+                               cfg.compensation and not static)
+        return _Prepared(static, self.p_ref, alpha, weights,
+                         self.mpc.prepare(model, self.p_ref, weights))
 
     def step(self, t: float) -> Setpoint:
         """One control period: never returns a non-finite setpoint."""
@@ -115,48 +153,56 @@ class CgsMpcController:
             hover = np.linalg.norm(self.platform.a_app_G) if self.platform else GRAVITY
             sp = self.mapper.hold(t, hover)
             self.latency.record(sp)
-            self._applied = None
+            self._applied = self._used = self._prepared = None
             report.compute_ms = 1e3 * (time.perf_counter() - t0)
             self.report = report
             return sp
         est = self.platform
         fresh = est is not None and t - est.t <= cfg.mpc.platform_timeout
-        compensation = cfg.compensation and fresh
         if not fresh:
             est = _STATIC
         report.mode = 'mpc' if fresh else 'static_gravity'
+        self.prepare()
+        prep, self._prepared = self._prepared, None
+        if prep is not None and prep.p_ref is not self.p_ref:     # a new reference since
+            prep = self._prepare(self._used, cfg.mpc.dt)
+        if prep is None or prep.static == fresh:      # first step, or the mode changed
+            prep = self._prepare(est, 0.0)
+        weights = prep.weights
+        self.scheduler.commit(weights)
         R_G_A = quat_to_rot(rs.q_G_A)
         x = self._filtered_state(rs)
         d = self.filter.d if cfg.relative_filter.enabled else np.zeros(3)
-        sigma_d = self.filter.noise_excess() if cfg.relative_filter.enabled else 0.0
-        weights = self.scheduler.update(est, sigma_d, self.activity)
-        model = platform_model(*self._horizon_params(est), weights, cfg.scheduling,
-                               compensation, d_G=d)
+        compensation = cfg.compensation and fresh
+        g = affine_term(est.a_app_G, weights.beta_comp, cfg.scheduling, compensation, d)
+        if compensation and prep.alpha_G is not est.alpha_G:
+            # the Euler term with the newest alpha, to first order at the current position:
+            # -(alpha - alpha_prepared) x p0 joins the affine term (its error, the alpha change
+            # times p_j - p0, is second order; a stale alpha costs 3-5 % RMSE, a stale omega
+            # nothing measurable)
+            g = g + (weights.beta_comp * cfg.scheduling.gamma_eul) * cross(
+                x[:3], est.alpha_G - prep.alpha_G)
         tighten = self._tightening(est) if cfg.use_ukf else 0.0
-        x_now, R_now = self._predict_latency(x, R_G_A, model, est.omega_G)
-        sol = self.mpc.solve(x_now, self.p_ref, model, weights, tighten)
+        A0, B0 = prep.qp.A[0], prep.qp.B[0]
+        c0 = B0 @ g
+        x_now, R_now = self.latency.predict(x, R_G_A, A0, B0, c0, est.omega_G)
+        sol = self.mpc.finish(prep.qp, x_now, g, tighten)
         mapped = self.mapper.map(t, sol.u0, sol.u1, R_now, est.omega_G, self.yaw_ref)
         sp = mapped.setpoint
         self.latency.record(sp)
-        A0, B0, c0 = self.mpc.stage0
         # the filter carries d as a state: predict with the model's affine term less B0 d;
         # it stays at the measurement's time, so with the thrust that acted then
         self._applied = (A0, B0, c0 - B0 @ d, self.latency.acting_thrust() * R_G_A[:, 2])
+        self._used = est
         report.u_G, report.weights, report.tighten, report.d_G = sol.u0, weights, tighten, d
         report.x_G = x
         report.solution, report.saturated = sol, mapped.saturated
         a = cfg.mpc.dt / ACTIVITY_WINDOW_S
         self.activity += a * (float(mapped.saturated or sol.fallback) - self.activity)
+        report.prepare_ms = prep.qp.prepare_ms
         report.compute_ms = 1e3 * (time.perf_counter() - t0)
         self.report = report
         return sp
-
-    def _predict_latency(self, x, R_G_A, model: Model, omega_G):
-        """[p, v] and R_G_A at the time the new setpoint acts (mpc.latency; 0: unchanged)."""
-        if self.latency.n == 0:
-            return x, R_G_A
-        A, B, c, _ = discretize(Model(model.M[:1], model.K[:1], model.g[:1]), self.cfg.mpc.dt)
-        return self.latency.predict(x, R_G_A, A[0], B[0], c[0], omega_G)
 
     def _filtered_state(self, rs: RelativeState) -> np.ndarray:
         """[p, v] for the MPC: filtered (default) or the raw measurement."""

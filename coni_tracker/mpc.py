@@ -2,16 +2,22 @@
 
 State x = [p_G_A, v_G_A] (6), input u = thrust acceleration in G (3), eq. (3.1):
 
-    v' = u + M_j p + K_j v + g_j,   M_j = -beta (gc [w_j x]^2 + ge [alpha_j x]),
-                                    K_j = -2 beta gk [w_j x],
-                                    g_j = -(g e3 + beta ga (a_app_j - g e3)) + d_hat
+    v' = u + M_j p + K_j v + g,   M_j = -beta (gc [w_j x]^2 + ge [alpha_j x]),
+                                  K_j = -2 beta gk [w_j x],
+                                  g = -(g e3 + beta ga (a_app - g e3)) + d_hat
 
 The terms linear in p and v (centrifugal, Euler, Coriolis; eq. 3.2-3.3) live in the model
-matrices, the apparent acceleration and the disturbance estimate in the affine term. The
-problem is condensed over the Nc distinct inputs (inputs held after Nc). When the unconstrained
-minimiser of the condensed cost satisfies every constraint it is the exact QP solution (the
-problem is convex) and costs one Cholesky solve; otherwise (or with mpc.direct_solve off) OSQP,
-set up once, solves it: each such step updates only P's values and the q, l, u vectors.
+matrices, the apparent acceleration and the disturbance estimate in the affine term g (held
+over the horizon, as the preview holds a_app). The problem is condensed over the Nc distinct
+inputs (inputs held after Nc).
+
+A step is split in two (the preparation and feedback phases of real-time MPC): `prepare`
+builds everything that depends on the model matrices and the weights, the Hessian H, its
+Cholesky factor and the linear term as a matrix F with f = F [x0; g; 1]; `finish` takes the
+initial state and the affine term, forms f and solves. When the unconstrained minimiser
+satisfies every constraint it is the exact QP solution (the problem is convex) and costs two
+triangular solves; otherwise (or with mpc.direct_solve off) OSQP, set up once, solves it: each
+such step updates only P's values and the q, l, u vectors.
 """
 from __future__ import annotations
 
@@ -28,47 +34,56 @@ from coni_tracker.config import MpcConfig, SchedulingConfig, VehicleConfig
 from coni_tracker.frames import E3, GRAVITY, skew
 from coni_tracker.scheduling import Weights
 
-_I3 = np.eye(3)
-
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
 DIRECT = 'solved directly (no constraint active)'
 
 
 @dataclass(frozen=True)
 class Model:
-    """Continuous-time terms of eq. (3.1) per horizon stage: M, K (n,3,3) and g (n,3). A model
-    with fewer stages than the MPC horizon holds its last stage to the end (`LtvMpc.solve`)."""
+    """Continuous-time terms of eq. (3.1): M, K (n,3,3) per horizon stage and the affine term
+    g (3,), the same at every stage. A model with fewer stages than the MPC horizon holds its
+    last stage to the end."""
     M: np.ndarray
     K: np.ndarray
     g: np.ndarray
 
     def equilibrium_input(self, p_ref: np.ndarray) -> np.ndarray:
-        """u_ref_j holding x = [p_ref, 0] at rest in G: u = -(M_j p_ref) - g_j, shape (n,3)."""
+        """u_ref_j holding x = [p_ref, 0] at rest in G: u = -(M_j p_ref) - g, shape (n,3)."""
         return -(self.M @ p_ref) - self.g
+
+
+def affine_term(a_app_G, beta: float, cfg: SchedulingConfig, compensation: bool,
+                d_G=None) -> np.ndarray:
+    """g of eq. (3.1): static gravity, the gamma-scaled deviation of a_app from it (only with
+    compensation) and the disturbance estimate d_G."""
+    g = -GRAVITY * E3 if d_G is None else d_G - GRAVITY * E3
+    if compensation:
+        g = g - (beta * cfg.gamma_app) * (np.asarray(a_app_G, dtype=float) - GRAVITY * E3)
+    return g
 
 
 def platform_model(omega_G, alpha_G, a_app_G, weights: Weights | None,
                    cfg: SchedulingConfig, compensation: bool, d_G=None) -> Model:
-    """Eq. (3.1)-(3.3) terms for parameter sequences omega (N,3), alpha and a_app ((N,3), or
-    (3,) for the same value at every stage).
+    """Eq. (3.1)-(3.3) terms for an omega sequence (n,3), alpha ((n,3), or (3,) for the same
+    value at every stage) and a_app (3,).
 
     Without compensation (variants no_comp, mpc_only) the model keeps static gravity only.
     The gamma of the apparent acceleration scales its deviation from static gravity.
     """
     omega_G = np.asarray(omega_G, dtype=float).reshape(-1, 3)
+    if np.shape(a_app_G) != (3,):
+        raise ValueError(f'a_app_G: expected one 3-vector (held over the horizon), got shape '
+                         f'{np.shape(a_app_G)}')
     n = len(omega_G)
-    g = -GRAVITY * E3 if d_G is None else d_G - GRAVITY * E3
-    g_n = np.empty((n, 3))
+    beta = 1.0 if weights is None else weights.beta_comp
+    g = affine_term(a_app_G, beta, cfg, compensation, d_G)
     if not compensation:
         zeros = np.zeros((n, 3, 3))
-        g_n[:] = g
-        return Model(zeros, zeros.copy(), g_n)
-    beta = 1.0 if weights is None else weights.beta_comp
+        return Model(zeros, zeros.copy(), g)
     W = skew(omega_G)
     M = -beta * (cfg.gamma_cent * (W @ W) + cfg.gamma_eul * skew(alpha_G))
     K = (-2.0 * beta * cfg.gamma_cori) * W
-    g_n[:] = g - (beta * cfg.gamma_app) * (np.asarray(a_app_G) - GRAVITY * E3)
-    return Model(M, K, g_n)
+    return Model(M, K, g)
 
 
 def discretize(model: Model, dt: float):
@@ -92,7 +107,7 @@ def discretize(model: Model, dt: float):
     u = slice(3, 6)   # B: the input columns of S = I dt + Ac dt^2/2 + A2 dt^3/6 + A3 dt^4/24
     B = (I6[:, u] * dt + Ac[:, :, u] * (dt ** 2 / 2) + A2[:, :, u] * (dt ** 3 / 6)
          + A3[:, :, u] * (dt ** 4 / 24))
-    c = (B @ model.g[:, :, None])[:, :, 0]
+    c = B @ model.g
     return A, B, c, A_inv
 
 
@@ -110,34 +125,57 @@ def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
     return P
 
 
-def _tail_weight(A, B, c, q, P_term, x_ref, n: int) -> np.ndarray:
-    """Lambda (10,10): the cost sum_{k=1}^{n-1} |x_k - x_ref|^2_W + |x_n - x_ref|^2_P of n
-    steps of x+ = A x + B u + c with u held, as the quadratic form z' Lambda z in
-    z = [x_0, u, 1]. With Phi the step on z, x_k - x_ref = E Phi^k z, E = [I, 0, -x_ref].
+def _tail_weight(A, B, q, P_term, x_ref, n: int) -> np.ndarray:
+    """Lambda (13,13): the cost sum_{k=1}^{n-1} |x_k - x_ref|^2_W + |x_n - x_ref|^2_P of n
+    steps of x+ = A x + B (u + g) with u and g held, as the quadratic form z' Lambda z in
+    z = [x_0, u, g, 1]. With Phi the step on z, x_k - x_ref = E Phi^k z, E = [I, 0, 0, -x_ref].
 
-    The powers Phi^1..Phi^n sit side by side in one (10, 10n) array, so each doubling step
+    The powers Phi^1..Phi^n sit side by side in one (13, 13n) array, so each doubling step
     Phi^(k+1..2k) = Phi^k [Phi^1..Phi^k] is one matrix product."""
-    Q = np.zeros((10, 10 * n))
-    Q[:6, :6], Q[:6, 6:9], Q[:6, 9] = A, B, c
-    Q[6:9, 6:9] = _I3
-    Q[9, 9] = 1.0
+    Q = np.zeros((13, 13 * n))
+    Q[:6, :6], Q[:6, 6:9], Q[:6, 9:12] = A, B, B
+    Q[6:12, 6:12] = np.eye(6)
+    Q[12, 12] = 1.0
     k = 1
     while k < n:
         j = min(k, n - k)
-        Q[:, 10 * k:10 * (k + j)] = Q[:, 10 * (k - 1):10 * k] @ Q[:, :10 * j]
+        Q[:, 13 * k:13 * (k + j)] = Q[:, 13 * (k - 1):13 * k] @ Q[:, :13 * j]
         k *= 2
-    E = Q[:6].reshape(6, n, 10)                  # E[i, k-1]: row i of Phi^k's x part ...
-    E[:, :, 9] -= x_ref[:, None]                 # ... minus x_ref (Phi^k's last row is e_10')
-    stages = E[:, :-1].reshape(-1, 10)           # the W stages' rows, in any order
+    E = Q[:6].reshape(6, n, 13)                  # E[i, k-1]: row i of Phi^k's x part ...
+    E[:, :, 12] -= x_ref[:, None]                # ... minus x_ref (Phi^k's last row is e_13')
+    stages = E[:, :-1].reshape(-1, 13)           # the W stages' rows, in any order
     last = E[:, -1]
     return (stages.T * np.repeat(q, n - 1)) @ stages + last.T @ (P_term @ last)
+
+
+@dataclass(frozen=True)
+class PreparedQp:
+    """The condensed QP of one step up to its initial state and affine term (`LtvMpc.prepare`):
+    cost U'HU + 2f'U with f = F [x0; g; 1], and what `LtvMpc.finish` needs besides."""
+    H: np.ndarray
+    H_chol: np.ndarray | None
+    """Upper Cholesky factor of H (None if the factorisation failed: OSQP decides)."""
+    F: np.ndarray
+    """(nu, 10): the linear term's map from [x0 (6), g (3), 1]."""
+    u_ref_M: np.ndarray
+    """(N,3): -(M_j p_ref) at each horizon stage; the equilibrium input is u_ref_M - g."""
+    A: np.ndarray
+    B: np.ndarray
+    """The model's discretised stages (L,6,6), (L,6,3); the affine part is c_j = B_j g."""
+    prepare_ms: float
+
+    def linear_term(self, x0, g) -> np.ndarray:
+        """f at initial state x0 (6) and affine term g (3)."""
+        z = np.empty(10)
+        z[:6], z[6:9], z[9] = x0, g, 1.0
+        return self.F @ z
 
 
 @dataclass(frozen=True)
 class MpcSolution:
     """One step's result: the first two inputs, the solver report (status `DIRECT` and 0
     iterations when no constraint was active and OSQP was skipped) and, on demand, the
-    predicted states."""
+    predicted states. solve_ms: `finish` plus the `prepare` it used (wherever that ran)."""
     u0: np.ndarray
     u1: np.ndarray
     status: str
@@ -191,8 +229,10 @@ class LtvMpc:
         self._n_px = len(order)
         self._tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], Nc)
         self._tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], Nc)
-        self._G_tail = np.zeros((10, self.nu))
+        self._G_tail = np.zeros((13, self.nu))          # U -> [x_m, u_held, g, 1]
         self._G_tail[6:9, -3:] = np.eye(3)
+        self._Z0_tail = np.zeros((13, 10))              # [x0, g, 1] -> [x_m, u_held, g, 1]
+        self._Z0_tail[9:13, 6:10] = np.eye(4)
         self._u_prev: np.ndarray | None = None
         self.stage0: tuple | None = None     # (A_0, B_0, c_0) of the last solve
         self.solves = 0
@@ -227,24 +267,23 @@ class LtvMpc:
         return (np.concatenate([lo.ravel(), self._tilt_lo]),
                 np.concatenate([hi.ravel(), self._tilt_hi]))
 
-    def condense(self, x0, A, B, c, A_inv):
-        """x_{j+1} = Psi_j (w_j + sum_{i<=j} Y_i u_{s(i)}) for j = 0..N-1, s(i) = min(i, Nc-1).
+    @staticmethod
+    def condense(A, B, A_inv):
+        """x_{j+1} = Psi_j (x0 + sum_{i<=j} Y_i (u_{s(i)} + g)) for j = 0..m-1, s(i) =
+        min(i, Nc-1), with x+ = A_j x + B_j (u + g).
 
-        Psi_j = A_j ... A_0 (prefix products, a log2(N) scan), Y_i = Psi_i^-1 B_i and
-        w_j = x0 + sum_{i<=j} Psi_i^-1 c_i: the effect of stage i on x_{j+1} is Psi_j Psi_i^-1.
-        Returns Psi (N,6,6), Y (N,6,3), w (N,6); the free response is Psi_j w_j.
+        Psi_j = A_j ... A_0 (prefix products, a log2(m) scan) and Y_i = Psi_i^-1 B_i: the
+        effect of stage i on x_{j+1} is Psi_j Psi_i^-1. Returns Psi (m,6,6), Y (m,6,3).
         """
         Psi = _prefix_products(A)
         Psi_inv = _prefix_products(A_inv, right=True)     # A_inv_0 ... A_inv_j = Psi_j^-1
-        Y = Psi_inv @ B
-        w = x0 + np.cumsum((Psi_inv @ c[:, :, None])[:, :, 0], axis=0)
-        return Psi, Y, w
+        return Psi, Psi_inv @ B
 
     def _cost(self, Psi, Y, err, q, P_term):
-        """H, f of sum_j e_j' W e_j over the stages given (W = diag(q); P_term at the last
-        stage, unless None),
-        e_j = Gam_j U + err_j, without forming Gam_j (N,6,nu): H = sum_j Gam_j' W Gam_j and
-        f = sum_j Gam_j' W err_j, by blocks.
+        """H, F of sum_j e_j' W e_j over the stages given (W = diag(q); P_term at the last
+        stage, unless None), e_j = Gam_j U + err_j z with err (m,6,k) and z (k): the cost's
+        linear term is f = F z. Without forming Gam_j (N,6,nu): H = sum_j Gam_j' W Gam_j and
+        F = sum_j Gam_j' W err_j, by blocks.
 
         Gam_j's block of input k < h = Nc-1 is Psi_j Y_k (k <= j), of the held input
         Psi_j C_j with C_j = sum_{h<=i<=j} Y_i (j >= h). With M_j = Psi_j' W Psi_j and its tail
@@ -257,28 +296,31 @@ class LtvMpc:
         if P_term is not None:
             WPsi[-1] = P_term @ Psi[-1]
         M = Psi.transpose(0, 2, 1) @ WPsi
-        g = (WPsi.transpose(0, 2, 1) @ err[:, :, None])[:, :, 0]
+        g = WPsi.transpose(0, 2, 1) @ err                  # (m,6,k)
         T = np.cumsum(M[::-1], axis=0)[::-1]
         e = np.cumsum(g[::-1], axis=0)[::-1]
         Yt = Y[:h].transpose(0, 2, 1)                      # (h,3,6): Y_k'
         H = np.zeros((self.nu, self.nu))
         Hff = ((Yt @ T[:h]) @ Y[:h].transpose(1, 0, 2).reshape(6, nf)).reshape(nf, nf)
         H[:nf, :nf] = np.where(self._block_lower, Hff, Hff.T)   # block (k, l): T_max(k,l)
-        f = np.zeros(self.nu)
-        f[:nf] = (Yt @ e[:h, :, None]).ravel()
+        k = err.shape[2]
+        f = np.zeros((self.nu, k))
+        f[:nf] = (Yt @ e[:h]).reshape(nf, k)
         if len(Psi) > h:                          # stages here that use the held input
             C = np.cumsum(Y[h:], axis=0)
             MC = M[h:] @ C
             H[:nf, nf:] = (Yt @ MC.sum(axis=0)).reshape(nf, 3)
             H[nf:, :nf] = H[:nf, nf:].T
             H[nf:, nf:] = (C.transpose(0, 2, 1) @ MC).sum(axis=0)
-            f[nf:] = (C.transpose(0, 2, 1) @ g[h:, :, None]).sum(axis=0)[:, 0]
+            f[nf:] = (C.transpose(0, 2, 1) @ g[h:]).sum(axis=0)
         return H, f
 
-    def _direct(self, H, f, lo, hi) -> np.ndarray | None:
+    def _direct(self, prep: PreparedQp, f, lo, hi) -> np.ndarray | None:
         """argmin U'HU + 2f'U = -H^-1 f if it satisfies every constraint (then it is the QP's
         solution), else None. H is positive definite (R > 0); a failed factorisation is None."""
-        U, info = lapack.dposv(H, -f)[1:]
+        if prep.H_chol is None:
+            return None
+        U, info = lapack.dpotrs(prep.H_chol, -f)
         if info != 0 or not math.isfinite(float(U @ U)):
             return None
         AU = self._A_dense @ U
@@ -303,81 +345,84 @@ class LtvMpc:
             U = np.clip(base, lo[:self.nu], hi[:self.nu])
         return U, res.info.status, int(res.info.iter), ok
 
-    def equilibrium_inputs(self, model: Model, p_ref) -> np.ndarray:
-        """u_ref (N,3) at each horizon stage: the model's last stage holds to the end, stages
-        beyond the horizon are dropped."""
-        u_ref = model.equilibrium_input(p_ref)
-        return u_ref[np.minimum(np.arange(self.N), len(u_ref) - 1)]
+    def prepare(self, model: Model, p_ref, weights: Weights) -> PreparedQp:
+        """The feedback-independent part of a step: H and F of the condensed cost, eq. (3.6),
+        J(U) = U'HU + 2f'U + const over the horizon, f = F [x0; g; 1]:
 
-    def qp(self, x0, p_ref, stages, u_ref, weights: Weights):
-        """H, f of the condensed cost J(U) = U'HU + 2f'U + const over the horizon, eq. (3.6):
-        sum_{j=1}^{N-1} |x_j - x_ref|^2_W + |x_N - x_ref|^2_P + sum_{j<N} |u_s(j) - u_ref_j|^2_R.
+            sum_{j=1}^{N-1} |x_j - x_ref|^2_W + |x_N - x_ref|^2_P + sum_{j<N} |u_s(j) - u_ref_j|^2_R
 
-        stages: `discretize`'s (A, B, c, A_inv) for the model's stages (the last one holds to
-        the end); u_ref (N,3): the equilibrium input at each horizon stage. The head (the
-        stages before both the model and the input hold) is condensed stage by stage; the
-        tail, where A, B, c and u are constant, enters as one quadratic form in
-        [x_m, u_held, 1] (`_tail_weight`).
+        for the model's matrices (model.g is not used: `finish` takes g). The head (the stages
+        before both the model and the input hold) is condensed stage by stage; the tail, where
+        A, B and u are constant, enters as one quadratic form in [x_m, u_held, g, 1]
+        (`_tail_weight`).
         """
-        A, B, c, A_inv = stages
-        L, N, h = len(A), self.N, self.Nc - 1
+        t_start = time.perf_counter()
+        p_ref = np.asarray(p_ref, dtype=float)
+        A_all, B_all, _, A_inv = discretize(model, self.cfg.dt)
+        L, N, h = len(A_all), self.N, self.Nc - 1
         m = min(N, max(h, L - 1, 1))             # head length; the tail holds stage L-1
-        tail = (A[-1], B[-1], c[-1])
-        if L < m:
-            hold = np.minimum(np.arange(m), L - 1)
-            A, B, c, A_inv = A[hold], B[hold], c[hold], A_inv[hold]
-        else:
-            A, B, c, A_inv = A[:m], B[:m], c[:m], A_inv[:m]
+        head = np.minimum(np.arange(m), L - 1) if L < m else slice(0, m)
+        A, B, A_inv = A_all[head], B_all[head], A_inv[head]
         x_ref = np.concatenate([p_ref, np.zeros(3)])
-        Psi, Y, w = self.condense(x0, A, B, c, A_inv)
-        err = (Psi @ w[:, :, None])[:, :, 0] - x_ref
+        Psi, Y = self.condense(A, B, A_inv)
+        # free response x_{j+1} = Psi_j (x0 + sum_{i<=j} Y_i g): err_j = E_j [x0; g; 1]
+        E = np.empty((m, 6, 10))
+        E[:, :, :6] = Psi
+        E[:, :, 6:9] = Psi @ np.cumsum(Y, axis=0)
+        E[:, :, 9] = -x_ref
         q = np.concatenate([weights.q_pos, weights.q_vel])
-        H, f = self._cost(Psi, Y, err, q, weights.terminal if m == N else None)
+        H, F = self._cost(Psi, Y, E, q, weights.terminal if m == N else None)
         if m < N:
-            Lam = _tail_weight(*tail, q, weights.terminal, x_ref, N - m)
-            G = self._G_tail.copy()              # [x_m, u_held, 1] = G U + z0
+            Lam = _tail_weight(A_all[-1], B_all[-1], q, weights.terminal, x_ref, N - m)
+            G = self._G_tail.copy()              # [x_m, u_held, g, 1] = G U + Z0 [x0; g; 1]
             nf = 3 * h
             G[:6, :nf] = Psi[-1] @ Y[:h].transpose(1, 0, 2).reshape(6, nf)
             if m > h:
                 G[:6, nf:] = Psi[-1] @ Y[h:].sum(axis=0)
-            z0 = np.zeros(10)
-            z0[:6], z0[9] = err[-1] + x_ref, 1.0
+            Z0 = self._Z0_tail.copy()
+            Z0[:6, :9] = E[-1, :, :9]
             LamG = Lam @ G
             H += G.T @ LamG
-            f += LamG.T @ z0
+            F += LamG.T @ Z0
         r = weights.r
         diag = H.ravel()[::self.nu + 1]                 # a view: H's diagonal
         diag += (self._hold_diag.reshape(self.Nc, 3) * r).ravel()
-        u_ref_sum = u_ref[:self.Nc].copy()
-        u_ref_sum[-1] = u_ref[self.Nc - 1:].sum(axis=0)
-        f -= (u_ref_sum * r).ravel()
-        return H, f
+        u_ref_M = -(model.M @ p_ref)[np.minimum(np.arange(N), L - 1)]
+        u_sum = u_ref_M[:self.Nc].copy()                # R's pull to u_ref = u_ref_M - g
+        u_sum[-1] = u_ref_M[self.Nc - 1:].sum(axis=0)
+        F[:, 9] -= (u_sum * r).ravel()
+        F[:, 6:9] += np.kron(self.hold_count[:, None], np.diag(r))
+        S, info = lapack.dpotrf(H)
+        return PreparedQp(H=H, H_chol=S if info == 0 else None, F=F, u_ref_M=u_ref_M,
+                          A=A_all, B=B_all, prepare_ms=1e3 * (time.perf_counter() - t_start))
 
-    def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
-              ) -> MpcSolution:
-        """One receding-horizon step from relative state x0 = [p, v] towards [p_ref, 0]."""
+    def finish(self, prep: PreparedQp, x0, g, tighten: float = 0.0) -> MpcSolution:
+        """The feedback part of a step: from relative state x0 = [p, v] with affine term g
+        (3,) towards [p_ref, 0], on a `prepare`d QP."""
         t_start = time.perf_counter()
-        cfg = self.cfg
-        p_ref = np.asarray(p_ref, dtype=float)
-        stages = discretize(model, cfg.dt)
-        A, B, c, _ = stages
-        self.stage0 = (A[0], B[0], c[0])
-        u_ref = self.equilibrium_inputs(model, p_ref)
-        H, f = self.qp(x0, p_ref, stages, u_ref, weights)
-        lo, hi = self._bounds(u_ref[:self.Nc].copy(), tighten)
-        U = self._direct(H, f, lo, hi) if cfg.direct_solve else None
+        f = prep.linear_term(x0, g)
+        u_ref = prep.u_ref_M - g
+        lo, hi = self._bounds(u_ref[:self.Nc], tighten)
+        U = self._direct(prep, f, lo, hi) if self.cfg.direct_solve else None
         direct = U is not None
         if direct:
             status, iterations, ok = DIRECT, 0, True
         else:
-            U, status, iterations, ok = self._osqp(H, f, lo, hi, u_ref)
+            U, status, iterations, ok = self._osqp(prep.H, f, lo, hi, u_ref)
         self.solves += 1
         self.direct_solves += direct
         self.fallbacks += not ok
         self._u_prev = U.copy()
         Uc = U.reshape(self.Nc, 3)
+        c = prep.B @ g
+        self.stage0 = (prep.A[0], prep.B[0], c[0])
+        solve_ms = prep.prepare_ms + 1e3 * (time.perf_counter() - t_start)
         return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(),
-                           status=status, iterations=iterations,
-                           solve_ms=1e3 * (time.perf_counter() - t_start), fallback=not ok,
-                           _rollout=(np.array(x0, dtype=float), A, B, c,
-                                     Uc[self.stage_input]))
+                           status=status, iterations=iterations, solve_ms=solve_ms,
+                           fallback=not ok, _rollout=(np.array(x0, dtype=float), prep.A,
+                                                      prep.B, c, Uc[self.stage_input]))
+
+    def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
+              ) -> MpcSolution:
+        """One receding-horizon step in one call: `prepare` then `finish` with model.g."""
+        return self.finish(self.prepare(model, p_ref, weights), x0, model.g, tighten)

@@ -128,15 +128,24 @@ class GainScheduler:
         f = x - i
         return (1.0 - f) * self._terminal_table[i] + f * self._terminal_table[i + 1]
 
-    def update(self, est: PlatformEstimate, sigma_d: float = 0.0,
-               activity: float = 0.0) -> Weights:
-        """Advance one control step and return the weights at the filtered eta."""
+    def next(self, est: PlatformEstimate, sigma_d: float = 0.0,
+             activity: float = 0.0) -> Weights:
+        """The weights of the next control step (eta filtered once more), without advancing:
+        `commit` them when the step uses them."""
         cfg = self.cfg
         eta = (sigmoid(intensity(cfg, est, sigma_d, activity)) if self.adaptive
                else cfg.fixed_eta)
-        self.eta = eta if self.eta is None else (1.0 - cfg.alpha_f) * self.eta + cfg.alpha_f * eta
-        blocks = self.target(self.eta)
+        eta = eta if self.eta is None else (1.0 - cfg.alpha_f) * self.eta + cfg.alpha_f * eta
+        blocks = self.target(eta)
         beta = cfg.beta_min + (1.0 - cfg.beta_min) * min(max(float(est.confidence), 0.0), 1.0)
-        self.weights = Weights(eta=self.eta, beta_comp=beta,
-                               terminal=self.terminal(self.eta, blocks), **blocks)
+        return Weights(eta=eta, beta_comp=beta, terminal=self.terminal(eta, blocks), **blocks)
+
+    def commit(self, weights: Weights) -> None:
+        """Advance one control step to `weights` (from `next`)."""
+        self.eta, self.weights = weights.eta, weights
+
+    def update(self, est: PlatformEstimate, sigma_d: float = 0.0,
+               activity: float = 0.0) -> Weights:
+        """Advance one control step and return the weights at the filtered eta."""
+        self.commit(self.next(est, sigma_d, activity))
         return self.weights

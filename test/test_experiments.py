@@ -44,7 +44,7 @@ def test_aw_only_model_has_no_fictitious_terms_only_static_gravity():
     weights = GainScheduler(cfg.scheduling, True, cfg.mpc.dt, 'table').update(estimate())
     n = 5
     omega, alpha = RNG.normal(0, 1.5, (n, 3)), RNG.normal(0, 3.0, (n, 3))
-    a_app = np.array([0.0, 0.0, 9.81]) + RNG.normal(0, 3.0, (n, 3))
+    a_app = np.array([0.0, 0.0, 9.81]) + RNG.normal(0, 3.0, 3)
     d = RNG.normal(0, 0.5, 3)
     ours = platform_model(omega, alpha, a_app, weights, cfg.scheduling, cfg.compensation, d_G=d)
     plain = platform_model(omega, alpha, a_app, weights, cfg.scheduling, False, d_G=d)

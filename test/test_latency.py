@@ -13,7 +13,7 @@ DT = 0.01
 
 def _step_model(omega_G):
     cfg = ControllerConfig()
-    m = platform_model(np.atleast_2d(omega_G), np.zeros((1, 3)), np.array([[0.0, 0.0, GRAVITY]]),
+    m = platform_model(np.atleast_2d(omega_G), np.zeros((1, 3)), np.array([0.0, 0.0, GRAVITY]),
                        None, cfg.scheduling, True)
     A, B, c, _ = discretize(m, DT)
     return A[0], B[0], c[0]

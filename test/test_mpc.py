@@ -26,13 +26,13 @@ def _weights(cfg=CFG, eta_est=None):
 
 def test_discretisation_matches_matrix_exponential():
     omega, alpha, a_app = [0.3, -0.5, 2.0], [0.4, 0.1, -1.5], [1.0, -0.5, 10.0]
-    model = platform_model(_tile(omega), _tile(alpha), _tile(a_app), None, CFG.scheduling, True)
+    model = platform_model(_tile(omega), _tile(alpha), a_app, None, CFG.scheduling, True)
     A, B, c, A_inv = discretize(model, 0.01)
     Ac = np.zeros((7 + 3, 7 + 3))  # [x (6), u (3), 1] augmented
     Ac[0:3, 3:6] = np.eye(3)
     Ac[3:6, 0:3], Ac[3:6, 3:6] = model.M[0], model.K[0]
     Ac[3:6, 6:9] = np.eye(3)
-    Ac[3:6, 9] = model.g[0]
+    Ac[3:6, 9] = model.g
     E = expm(Ac * 0.01)
     np.testing.assert_allclose(A[0], E[:6, :6], atol=1e-9)
     np.testing.assert_allclose(B[0], E[:6, 6:9], atol=1e-9)
@@ -43,16 +43,16 @@ def test_discretisation_matches_matrix_exponential():
 def test_model_holds_the_fictitious_terms_with_their_signs():
     """Coriolis in K, centrifugal and Euler in M, apparent acceleration in g (eq. 3.1)."""
     w = np.array([0.0, 0.0, 2.0])
-    model = platform_model(_tile(w), _tile([0, 0, 0.5]), _tile([1.0, 0, GRAVITY]), None,
+    model = platform_model(_tile(w), _tile([0, 0, 0.5]), [1.0, 0, GRAVITY], None,
                            CFG.scheduling, True)
     p, v = np.array([1.0, 0, 0]), np.array([1.0, 0, 0])
     np.testing.assert_allclose(model.K[0] @ v, -2 * np.cross(w, v))        # -> -y
     np.testing.assert_allclose(model.M[0] @ p, [4.0, -0.5, 0.0])           # outward, Euler
-    np.testing.assert_allclose(model.g[0], [-1.0, 0.0, -GRAVITY])
-    static = platform_model(_tile(w), _tile([0, 0, 0.5]), _tile([1.0, 0, GRAVITY]), None,
+    np.testing.assert_allclose(model.g, [-1.0, 0.0, -GRAVITY])
+    static = platform_model(_tile(w), _tile([0, 0, 0.5]), [1.0, 0, GRAVITY], None,
                             CFG.scheduling, False)
     assert not np.any(static.M) and not np.any(static.K)
-    np.testing.assert_allclose(static.g[0], [0, 0, -GRAVITY])
+    np.testing.assert_allclose(static.g, [0, 0, -GRAVITY])
 
 
 def _closed_loop(cfg, plant_model, ctrl_model, steps=400, x0=None, p_ref=(1.0, 0.0, 1.5)):
@@ -70,18 +70,18 @@ def _closed_loop(cfg, plant_model, ctrl_model, steps=400, x0=None, p_ref=(1.0, 0
 
 def test_closed_loop_converges_on_a_rotating_platform_only_with_compensation():
     omega, alpha, a_app = [0, 0, 1.5], [0, 0, 0], [0.5, 0.0, GRAVITY]
-    plant = platform_model(_tile(omega), _tile(alpha), _tile(a_app), None, CFG.scheduling, True)
+    plant = platform_model(_tile(omega), _tile(alpha), a_app, None, CFG.scheduling, True)
     x, _, mpc = _closed_loop(CFG, plant, plant, x0=[0.6, 0.3, 1.2, 0, 0, 0])
     assert np.linalg.norm(x[:3] - [1.0, 0.0, 1.5]) < 1e-3
     assert mpc.fallbacks == 0
-    blind = platform_model(_tile(omega), _tile(alpha), _tile(a_app), None, CFG.scheduling, False)
+    blind = platform_model(_tile(omega), _tile(alpha), a_app, None, CFG.scheduling, False)
     x_blind, _, _ = _closed_loop(CFG, plant, blind)
     # centrifugal 2.25 m/s^2 and a_app 0.5 m/s^2 uncompensated: a clear steady offset
     assert np.linalg.norm(x_blind[:3] - [1.0, 0.0, 1.5]) > 0.01
 
 
 def test_constraints_hold_for_a_large_initial_error():
-    model = platform_model(_tile([0, 0, 0]), _tile([0, 0, 0]), _tile([0, 0, GRAVITY]), None,
+    model = platform_model(_tile([0, 0, 0]), _tile([0, 0, 0]), [0, 0, GRAVITY], None,
                            CFG.scheduling, True)
     _, us, mpc = _closed_loop(CFG, model, model, steps=100, x0=[-4.0, 5.0, -2.0, 3, -3, 0])
     u_ref = np.array([0, 0, GRAVITY])
@@ -97,7 +97,7 @@ def test_constraints_hold_for_a_large_initial_error():
 
 def test_failed_solve_falls_back_to_shifted_previous_and_is_counted():
     cfg = replace(CFG, **{'mpc.max_iter': 10, 'mpc.eps_abs': 1e-9, 'mpc.eps_rel': 1e-9})
-    model = platform_model(_tile([0, 0, 1]), _tile([0, 0, 0]), _tile([0, 0, GRAVITY]), None,
+    model = platform_model(_tile([0, 0, 1]), _tile([0, 0, 0]), [0, 0, GRAVITY], None,
                            cfg.scheduling, True)
     _, us, mpc = _closed_loop(cfg, model, model, steps=20, x0=[-2.0, 2.0, 0.0, 1, -1, 0])
     assert mpc.fallbacks > 0
@@ -118,7 +118,7 @@ def test_terminal_weight_is_the_dare_solution():
 @pytest.mark.parametrize('terminal', ['dare', 'table'])
 def test_both_terminal_weights_track(terminal):
     cfg = replace(CFG, **{'mpc.terminal': terminal})
-    model = platform_model(_tile([0, 0, 0.5]), _tile([0, 0, 0]), _tile([0, 0, GRAVITY]), None,
+    model = platform_model(_tile([0, 0, 0.5]), _tile([0, 0, 0]), [0, 0, GRAVITY], None,
                            cfg.scheduling, True)
     x, _, _ = _closed_loop(cfg, model, model, steps=300, x0=[0.5, 0.5, 1.0, 0, 0, 0])
     assert np.linalg.norm(x[:3] - [1.0, 0.0, 1.5]) < 5e-3
@@ -127,7 +127,7 @@ def test_both_terminal_weights_track(terminal):
 def test_unreachable_feed_forward_stays_feasible():
     """A feed-forward beyond the vehicle (e.g. a noisy Euler term) must not make the QP
     infeasible: the box is centred on u_ref projected into the physical set."""
-    model = platform_model(_tile([0, 0, 0]), _tile([15.0, -15.0, 0]), _tile([0, 0, GRAVITY]),
+    model = platform_model(_tile([0, 0, 0]), _tile([15.0, -15.0, 0]), [0, 0, GRAVITY],
                            None, CFG.scheduling, True)
     mpc = LtvMpc(CFG.mpc, CFG.vehicle)
     sol = mpc.solve(np.array([0, 0, 1.5, 0, 0, 0]), np.array([0, 0, 1.5]), model, _weights())
@@ -140,7 +140,7 @@ def test_direct_solve_is_the_qp_optimum_and_osqp_takes_over_when_a_constraint_bi
     """Inactive constraints: the one-Cholesky solution equals OSQP's at tight tolerance.
     A large error saturates the tilt: the direct solution is refused and OSQP solves it."""
     model = platform_model(_tile([0.2, -0.1, 1.0]), _tile([0, 0, 0.5]),
-                           _tile([0.5, 0.2, GRAVITY]), None, CFG.scheduling, True)
+                           [0.5, 0.2, GRAVITY], None, CFG.scheduling, True)
     osqp_cfg = replace(CFG, **{'mpc.direct_solve': False, 'mpc.eps_abs': 1e-9,
                                'mpc.eps_rel': 1e-9, 'mpc.max_iter': 100000})
     x0, p_ref = np.array([1.05, -0.03, 1.48, 0.1, 0.0, -0.05]), np.array([1.0, 0.0, 1.5])
@@ -193,21 +193,25 @@ def _brute_force_qp(mpc, x0, p_ref, model, weights):
                                               (60, (60, 25)), (21, (60, 60)), (5, (30, 1)),
                                               (70, (60, 25)), (8, (5, 5))])
 def test_condensed_cost_equals_the_rolled_out_objective(stages, horizons):
-    """`LtvMpc.qp` (head condensed stage by stage, tail as one quadratic form) against the
-    objective built by brute-force rollouts, for models with 1 to more than N stages and
-    control horizons 1, 25 and N."""
+    """`LtvMpc.prepare` (head condensed stage by stage, tail as one quadratic form; the linear
+    term as a map from [x0, g, 1]) against the objective built by brute-force rollouts, for
+    models with 1 to more than N stages and control horizons 1, 25 and N, and two initial
+    states and affine terms on one prepared QP."""
     cfg = replace(CFG, **{'mpc.horizon': horizons[0], 'mpc.control_horizon': horizons[1]})
     tau = np.arange(stages)[:, None] * 0.01
     omega = np.array([0.3, -0.4, 1.5]) + tau * np.array([0.5, 0.2, -2.0])
-    model = platform_model(omega, np.tile([0.5, 0.2, -2.0], (stages, 1)),
-                           np.tile([0.8, -0.3, GRAVITY + 0.4], (stages, 1)), None,
-                           cfg.scheduling, True)
     mpc = LtvMpc(cfg.mpc, cfg.vehicle)
-    x0, p_ref = np.array([0.9, 0.1, 1.3, 0.2, -0.1, 0.05]), np.array([1.0, 0.0, 1.5])
-    w = _weights(cfg)
-    u_ref = mpc.equilibrium_inputs(model, p_ref)                  # as `LtvMpc.solve` does
-    H, f = mpc.qp(x0, p_ref, discretize(model, cfg.mpc.dt), u_ref, w)
-    H_ref, f_ref = _brute_force_qp(mpc, x0, p_ref, model, w)
-    scale = np.abs(H_ref).max()
-    np.testing.assert_allclose(H, H_ref, rtol=1e-8, atol=1e-9 * scale)
-    np.testing.assert_allclose(f, f_ref, rtol=1e-8, atol=1e-9 * np.abs(f_ref).max())
+    p_ref, w = np.array([1.0, 0.0, 1.5]), _weights(cfg)
+    prep = None
+    for x0, a_app in (([0.9, 0.1, 1.3, 0.2, -0.1, 0.05], [0.8, -0.3, GRAVITY + 0.4]),
+                      ([-0.4, 0.7, 2.1, -0.3, 0.4, 0.0], [-2.5, 1.0, GRAVITY - 1.5])):
+        model = platform_model(omega, np.tile([0.5, 0.2, -2.0], (stages, 1)), a_app, None,
+                               cfg.scheduling, True)
+        prep = prep or mpc.prepare(model, p_ref, w)        # g does not enter `prepare`
+        H, f = prep.H, prep.linear_term(np.array(x0), model.g)
+        H_ref, f_ref = _brute_force_qp(mpc, x0, p_ref, model, w)
+        scale = np.abs(H_ref).max()
+        np.testing.assert_allclose(H, H_ref, rtol=1e-8, atol=1e-9 * scale)
+        np.testing.assert_allclose(f, f_ref, rtol=1e-8, atol=1e-9 * np.abs(f_ref).max())
+        np.testing.assert_allclose(prep.H_chol.T @ prep.H_chol, H, rtol=1e-10,
+                                   atol=1e-12 * scale)

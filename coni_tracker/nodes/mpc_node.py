@@ -352,6 +352,7 @@ class MpcNode(DiagnosedNode):
                        'platform estimate received: full non-inertial model')
         if self.publish_status and self.pub_status.get_subscription_count():
             self._publish_status(t, sp, 1e3 * (wall - self._pending_wall))
+        ctrl.prepare()       # the next step's QP, now that the setpoint is out
 
     def _publish_status(self, t: float, sp, wait_ms: float) -> None:
         rep = self.controller.report

@@ -1,0 +1,91 @@
+"""CgsMpcController: preparing the QP between steps (mpc.prepare_ahead) changes nothing but
+when the work is done, and flying on the previous step's omega and alpha costs nothing
+measurable in closed loop."""
+import numpy as np
+import pytest
+
+from coni_tracker.config import ControllerConfig
+from coni_tracker.controller import CgsMpcController
+from coni_tracker.frames import E3, GRAVITY
+from coni_tracker.params import replace
+from coni_tracker.types import PlatformEstimate, RelativeState
+from sim_bridge.closed_loop import run_closed_loop
+from sim_bridge.scenario import load_scenario
+
+CFG = ControllerConfig()
+DT = CFG.mpc.dt
+P_REF = np.array([1.0, 0.0, 1.5])
+
+
+def _inputs(k: int):
+    """A turning, pitching platform and a UAV near the reference at step k (smooth in k)."""
+    t = k * DT
+    omega = np.array([0.3 * np.sin(2 * t), 0.2 * np.cos(3 * t), 1.5 * np.sin(t)])
+    alpha = np.array([0.6 * np.cos(2 * t), -0.6 * np.sin(3 * t), 1.5 * np.cos(t)])
+    a_app = GRAVITY * E3 + np.array([2.0 * np.sin(1.5 * t), 1.0 * np.cos(t), 0.5])
+    P = np.diag(np.full(9, 1e-3 * (1.0 + np.sin(t) ** 2)))
+    est = PlatformEstimate(t, omega, alpha, a_app, P, 0.9)
+    p = P_REF + 0.05 * np.array([np.sin(4 * t), np.cos(5 * t), np.sin(3 * t)])
+    rs = RelativeState(t, p, 0.1 * np.array([np.cos(4 * t), -np.sin(5 * t), 0.0]),
+                       np.array([1.0, 0.0, 0.0, 0.0]))
+    return est, rs
+
+
+def _fly(ctrl: CgsMpcController, steps: int, prepare_between: bool, events=None):
+    """Setpoints (thrust, rates) of `steps` steps; events[k](ctrl) runs before step k's data:
+    a platform dropout (no estimate for a while) and a reference change."""
+    out, modes = [], set()
+    for k in range(steps):
+        if events and k in events:
+            events[k](ctrl)
+        est, rs = _inputs(k)
+        if not (120 <= k < 150):                        # 0.3 s without platform estimate
+            ctrl.set_platform(est)
+        ctrl.set_relative_state(rs)
+        sp = ctrl.step(k * DT)
+        out.append(np.concatenate([[sp.thrust], sp.rates_A]))
+        modes.add(ctrl.report.mode)
+        if prepare_between:
+            ctrl.prepare()
+    return np.array(out), modes
+
+
+def test_preparing_between_steps_gives_the_same_setpoints():
+    """The node calls `prepare()` after each step; `eval` lets `step` prepare: the setpoints
+    are identical, through a platform dropout (static-gravity fallback and back) and a
+    reference change that arrives after the next step was prepared."""
+    move = {200: lambda c: c.set_reference(P_REF + np.array([0.3, -0.2, 0.1]))}
+    ahead = CgsMpcController(CFG, P_REF)
+    lazy = CgsMpcController(CFG, P_REF)
+    (a, modes), (b, _) = _fly(ahead, 260, True, move), _fly(lazy, 260, False, move)
+    np.testing.assert_array_equal(a, b)
+    assert np.isfinite(a).all() and modes == {'mpc', 'static_gravity'}
+    assert np.abs(a[1:, 0] - a[:-1, 0]).max() > 0.0
+
+
+def test_the_prepared_step_only_solves():
+    """After `prepare()` the step does not build the QP again (it reuses the prepared one);
+    without prepare_ahead `prepare()` does nothing and the step builds it."""
+    for ahead, reused in ((True, True), (False, False)):
+        ctrl = CgsMpcController(replace(CFG, **{'mpc.prepare_ahead': ahead}), P_REF)
+        _fly(ctrl, 3, True)
+        prepared = ctrl._prepared
+        assert (prepared is not None) == reused
+        est, rs = _inputs(3)
+        ctrl.set_platform(est)
+        ctrl.set_relative_state(rs)
+        ctrl.step(3 * DT)
+        assert (ctrl.report.prepare_ms == prepared.qp.prepare_ms) if reused else True
+        assert ctrl.report.compute_ms > 0 and ctrl.report.mode == 'mpc'
+
+
+@pytest.mark.parametrize('name', ['case3_angular_accel', 'high_dynamic'])
+def test_preparing_ahead_costs_no_accuracy_in_closed_loop(name):
+    """The world-frame simulator, 8 s: prepare_ahead (omega, alpha and the weights of the
+    previous step; the Euler term corrected to first order with the newest alpha) tracks
+    within 1 % of preparing from the newest estimate."""
+    scenario = load_scenario(name, {'duration': 8.0})
+    rmse = {ahead: run_closed_loop(scenario, replace(CFG, **{'mpc.prepare_ahead': ahead}))
+            .metrics['rmse'] for ahead in (True, False)}
+    assert rmse[True] == pytest.approx(rmse[False], rel=0.01)
+    assert rmse[True] < 0.03
