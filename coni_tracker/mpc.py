@@ -126,24 +126,23 @@ def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
 
 
 def _tail_weight(A, B, q, P_term, x_ref, n: int) -> np.ndarray:
-    """Lambda (13,13): the cost sum_{k=1}^{n-1} |x_k - x_ref|^2_W + |x_n - x_ref|^2_P of n
-    steps of x+ = A x + B (u + g) with u and g held, as the quadratic form z' Lambda z in
-    z = [x_0, u, g, 1]. With Phi the step on z, x_k - x_ref = E Phi^k z, E = [I, 0, 0, -x_ref].
+    """Lambda (10,10): the cost sum_{k=1}^{n-1} |x_k - x_ref|^2_W + |x_n - x_ref|^2_P of n
+    steps of x+ = A x + B v with v = u + g held, as the quadratic form z' Lambda z in
+    z = [x_0, v, 1]. With Phi the step on z, x_k - x_ref = E Phi^k z, E = [I, 0, -x_ref].
 
-    The powers Phi^1..Phi^n sit side by side in one (13, 13n) array, so each doubling step
+    The powers Phi^1..Phi^n sit side by side in one (10, 10n) array, so each doubling step
     Phi^(k+1..2k) = Phi^k [Phi^1..Phi^k] is one matrix product."""
-    Q = np.zeros((13, 13 * n))
-    Q[:6, :6], Q[:6, 6:9], Q[:6, 9:12] = A, B, B
-    Q[6:12, 6:12] = np.eye(6)
-    Q[12, 12] = 1.0
+    Q = np.zeros((10, 10 * n))
+    Q[:6, :6], Q[:6, 6:9] = A, B
+    Q[6:10, 6:10] = np.eye(4)
     k = 1
     while k < n:
         j = min(k, n - k)
-        Q[:, 13 * k:13 * (k + j)] = Q[:, 13 * (k - 1):13 * k] @ Q[:, :13 * j]
+        Q[:, 10 * k:10 * (k + j)] = Q[:, 10 * (k - 1):10 * k] @ Q[:, :10 * j]
         k *= 2
-    E = Q[:6].reshape(6, n, 13)                  # E[i, k-1]: row i of Phi^k's x part ...
-    E[:, :, 12] -= x_ref[:, None]                # ... minus x_ref (Phi^k's last row is e_13')
-    stages = E[:, :-1].reshape(-1, 13)           # the W stages' rows, in any order
+    E = Q[:6].reshape(6, n, 10)                  # E[i, k-1]: row i of Phi^k's x part ...
+    E[:, :, 9] -= x_ref[:, None]                 # ... minus x_ref (Phi^k's last row is e_10')
+    stages = E[:, :-1].reshape(-1, 10)           # the W stages' rows, in any order
     last = E[:, -1]
     return (stages.T * np.repeat(q, n - 1)) @ stages + last.T @ (P_term @ last)
 
@@ -229,10 +228,12 @@ class LtvMpc:
         self._n_px = len(order)
         self._tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], Nc)
         self._tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], Nc)
-        self._G_tail = np.zeros((13, self.nu))          # U -> [x_m, u_held, g, 1]
+        self._G_tail = np.zeros((10, self.nu))          # U -> [x_m, u_held + g, 1]
         self._G_tail[6:9, -3:] = np.eye(3)
-        self._Z0_tail = np.zeros((13, 10))              # [x0, g, 1] -> [x_m, u_held, g, 1]
-        self._Z0_tail[9:13, 6:10] = np.eye(4)
+        self._Z0_tail = np.zeros((10, 10))              # [x0, g, 1] -> [x_m, u_held + g, 1]
+        self._Z0_tail[6:10, 6:10] = np.eye(4)
+        self._g_column = (np.arange(self.nu), 6 + np.arange(self.nu) % 3)   # F's g entries
+        self._stage_of: dict[int, np.ndarray] = {}      # horizon stage -> model stage, per L
         self._u_prev: np.ndarray | None = None
         self.stage0: tuple | None = None     # (A_0, B_0, c_0) of the last solve
         self.solves = 0
@@ -267,8 +268,7 @@ class LtvMpc:
         return (np.concatenate([lo.ravel(), self._tilt_lo]),
                 np.concatenate([hi.ravel(), self._tilt_hi]))
 
-    @staticmethod
-    def condense(A, B, A_inv):
+    def condense(self, A, B, A_inv):
         """x_{j+1} = Psi_j (x0 + sum_{i<=j} Y_i (u_{s(i)} + g)) for j = 0..m-1, s(i) =
         min(i, Nc-1), with x+ = A_j x + B_j (u + g).
 
@@ -353,7 +353,7 @@ class LtvMpc:
 
         for the model's matrices (model.g is not used: `finish` takes g). The head (the stages
         before both the model and the input hold) is condensed stage by stage; the tail, where
-        A, B and u are constant, enters as one quadratic form in [x_m, u_held, g, 1]
+        A, B, u and g are constant, enters as one quadratic form in [x_m, u_held + g, 1]
         (`_tail_weight`).
         """
         t_start = time.perf_counter()
@@ -374,7 +374,7 @@ class LtvMpc:
         H, F = self._cost(Psi, Y, E, q, weights.terminal if m == N else None)
         if m < N:
             Lam = _tail_weight(A_all[-1], B_all[-1], q, weights.terminal, x_ref, N - m)
-            G = self._G_tail.copy()              # [x_m, u_held, g, 1] = G U + Z0 [x0; g; 1]
+            G = self._G_tail.copy()              # [x_m, u_held + g, 1] = G U + Z0 [x0; g; 1]
             nf = 3 * h
             G[:6, :nf] = Psi[-1] @ Y[:h].transpose(1, 0, 2).reshape(6, nf)
             if m > h:
@@ -384,14 +384,17 @@ class LtvMpc:
             LamG = Lam @ G
             H += G.T @ LamG
             F += LamG.T @ Z0
-        r = weights.r
+        r_held = (self._hold_diag.reshape(self.Nc, 3) * weights.r).ravel()
         diag = H.ravel()[::self.nu + 1]                 # a view: H's diagonal
-        diag += (self._hold_diag.reshape(self.Nc, 3) * r).ravel()
-        u_ref_M = -(model.M @ p_ref)[np.minimum(np.arange(N), L - 1)]
+        diag += r_held
+        stage_of = self._stage_of.get(L)
+        if stage_of is None:
+            stage_of = self._stage_of[L] = np.minimum(np.arange(N), L - 1)
+        u_ref_M = -(model.M @ p_ref)[stage_of]
         u_sum = u_ref_M[:self.Nc].copy()                # R's pull to u_ref = u_ref_M - g
         u_sum[-1] = u_ref_M[self.Nc - 1:].sum(axis=0)
-        F[:, 9] -= (u_sum * r).ravel()
-        F[:, 6:9] += np.kron(self.hold_count[:, None], np.diag(r))
+        F[:, 9] -= (u_sum * weights.r).ravel()
+        F[self._g_column] += r_held
         S, info = lapack.dpotrf(H)
         return PreparedQp(H=H, H_chol=S if info == 0 else None, F=F, u_ref_M=u_ref_M,
                           A=A_all, B=B_all, prepare_ms=1e3 * (time.perf_counter() - t_start))
