@@ -415,6 +415,7 @@ class SimNode(DiagnosedNode):
         n = 0
         while self.sim.t + self.rt_step <= target + _EPS and n < MAX_CATCH_UP:
             step = min(self.rt_step, self.scenario.duration - self.sim.t)
+            self._publish_clock(self.sim.t + step)   # the wall clock is there already
             self._publish(self.sim.advance(self._uav_command(), step))
             n += 1
             if self.sim.t >= self.scenario.duration - _EPS:
@@ -425,14 +426,20 @@ class SimNode(DiagnosedNode):
         if self.sim.t + self.rt_step <= target + _EPS:   # too far behind: slip, do not burst
             self._wall0 += (target - self.sim.t) / self.rt_factor
 
-    def _publish(self, msgs) -> None:
-        """/clock, then the sensor messages (in time order) and truth on its grid: a
-        controller ticking on /clock has its tick due before the tick's data arrives."""
-        ugv, uav = self.frames['ugv'], self.frames['uav']
-        t = self.sim.t
+    def _publish_clock(self, t: float) -> None:
+        """/clock at t if t is on or past the next control period (once per period)."""
         if t + _EPS >= self._next_clock * self.period:
             self.pub_clock.publish(Clock(clock=sec_to_stamp(t)))
             self._next_clock = math.floor(t / self.period + 1e-6) + 1
+
+    def _publish(self, msgs) -> None:
+        """/clock (unless published already), then the sensor messages (in time order) and
+        truth on its grid: a controller ticking on /clock has its tick due before the tick's
+        data arrives. In real-time mode /clock leaves before the physics step that leads to
+        it (the wall clock is there), so its subscribers handle it while the step runs."""
+        ugv, uav = self.frames['ugv'], self.frames['uav']
+        t = self.sim.t
+        self._publish_clock(t)
         for m in msgs:
             if isinstance(m, ImuSample):
                 self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
