@@ -83,6 +83,7 @@ class CgsMpcController:
         self._applied: tuple | None = None   # (A0, B0, c0, u applied) of the previous step
         self._used: PlatformEstimate | None = None   # the previous step's platform estimate
         self._prepared: _Prepared | None = None
+        self._filter_predicted = False       # the filter is at this step's time already
         self._new_state = False
         self.activity = 0.0                  # recent fraction of clipped setpoints
 
@@ -124,12 +125,22 @@ class CgsMpcController:
         return float(min(self.cfg.mpc.tighten_gain * sigma, self.cfg.mpc.tighten_max))
 
     def prepare(self) -> None:
-        """Prepare the next step's QP now (mpc.prepare_ahead), from the platform estimate the
-        previous step used; call it between steps, when there is time. `step` does it itself
-        when it was not called, with the same result."""
+        """Prepare the next step now (mpc.prepare_ahead): its QP from the platform estimate
+        the previous step used, and the relative-state filter's prediction over the period;
+        call it between steps, when there is time. `step` does it itself when it was not
+        called, with the same result."""
         if (self.cfg.mpc.prepare_ahead and self._prepared is None
                 and self._used is not None):
             self._prepared = self._prepare(self._used, self.cfg.mpc.dt)
+            self._predict_filter()
+
+    def _predict_filter(self) -> None:
+        """The relative-state filter's prediction with the previous step's model and input."""
+        if (self._applied is not None and self.cfg.relative_filter.enabled
+                and self.filter.initialized):
+            self.filter.predict(*self._applied)
+            self._applied = None
+            self._filter_predicted = True
 
     def _prepare(self, est: PlatformEstimate, shift: float) -> _Prepared:
         """Weights (from the scheduling inputs as they are now), model matrices and the QP."""
@@ -154,6 +165,7 @@ class CgsMpcController:
             sp = self.mapper.hold(t, hover)
             self.latency.record(sp)
             self._applied = self._used = self._prepared = None
+            self._filter_predicted = False
             report.compute_ms = 1e3 * (time.perf_counter() - t0)
             self.report = report
             return sp
@@ -210,13 +222,12 @@ class CgsMpcController:
         if not self.cfg.relative_filter.enabled:
             return np.concatenate([z_p, z_v])
         f = self.filter
-        if not f.initialized or self._applied is None:
+        self._predict_filter()
+        if not (f.initialized and self._filter_predicted):
             f.reset(z_p, z_v)
-        else:
-            f.predict(*self._applied)
-            if self._new_state:
-                f.update(rs.t, z_p, z_v)
-        self._new_state = False
+        elif self._new_state:
+            f.update(rs.t, z_p, z_v)
+        self._new_state = self._filter_predicted = False
         return f.x
 
 

@@ -32,8 +32,9 @@ def _inputs(k: int):
 
 
 def _fly(ctrl: CgsMpcController, steps: int, prepare_between: bool, events=None):
-    """Setpoints (thrust, rates) of `steps` steps; events[k](ctrl) runs before step k's data:
-    a platform dropout (no estimate for a while) and a reference change."""
+    """Setpoints (thrust, rates) of `steps` steps and the modes flown, with a relative-state
+    dropout (hold), a platform dropout (static gravity); events[k](ctrl) runs before step
+    k's data."""
     out, modes = [], set()
     for k in range(steps):
         if events and k in events:
@@ -41,7 +42,8 @@ def _fly(ctrl: CgsMpcController, steps: int, prepare_between: bool, events=None)
         est, rs = _inputs(k)
         if not (120 <= k < 150):                        # 0.3 s without platform estimate
             ctrl.set_platform(est)
-        ctrl.set_relative_state(rs)
+        if not (60 <= k < 75):                          # 0.15 s without relative state
+            ctrl.set_relative_state(rs)
         sp = ctrl.step(k * DT)
         out.append(np.concatenate([[sp.thrust], sp.rates_A]))
         modes.add(ctrl.report.mode)
@@ -52,14 +54,15 @@ def _fly(ctrl: CgsMpcController, steps: int, prepare_between: bool, events=None)
 
 def test_preparing_between_steps_gives_the_same_setpoints():
     """The node calls `prepare()` after each step; `eval` lets `step` prepare: the setpoints
-    are identical, through a platform dropout (static-gravity fallback and back) and a
-    reference change that arrives after the next step was prepared."""
+    are identical, through a relative-state dropout (hold and back), a platform dropout
+    (static-gravity fallback and back) and a reference change that arrives after the next
+    step was prepared."""
     move = {200: lambda c: c.set_reference(P_REF + np.array([0.3, -0.2, 0.1]))}
     ahead = CgsMpcController(CFG, P_REF)
     lazy = CgsMpcController(CFG, P_REF)
     (a, modes), (b, _) = _fly(ahead, 260, True, move), _fly(lazy, 260, False, move)
     np.testing.assert_array_equal(a, b)
-    assert np.isfinite(a).all() and modes == {'mpc', 'static_gravity'}
+    assert np.isfinite(a).all() and modes == {'mpc', 'static_gravity', 'hold'}
     assert np.abs(a[1:, 0] - a[:-1, 0]).max() > 0.0
 
 

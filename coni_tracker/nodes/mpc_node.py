@@ -357,7 +357,8 @@ class MpcNode(DiagnosedNode):
     def _publish_status(self, t: float, sp, wait_ms: float) -> None:
         rep = self.controller.report
         sol, wts = rep.solution, rep.weights
-        values = {'mode': rep.mode, 'compute_ms': rep.compute_ms, 'latency_ms': wait_ms,
+        values = {'mode': rep.mode, 'compute_ms': rep.compute_ms,
+                  'prepare_ms': rep.prepare_ms, 'latency_ms': wait_ms,
                   'thrust': sp.thrust, 'saturated': rep.saturated, 'tighten': rep.tighten}
         values.update({f'rates_{a}': float(v) for a, v in zip('pqr', sp.rates_A, strict=True)})
         values.update({f'u_G_{a}': float(v) for a, v in zip('xyz', rep.u_G, strict=True)})
