@@ -222,10 +222,12 @@ class SimNode(DiagnosedNode):
         self.sub_setpoint = self.sub_uav_odom = None
         if self.uav_link == 'ros':
             self.sub_setpoint = self.create_subscription(
-                TwistStamped, interface.SETPOINT, self._on_setpoint, interface.COMMAND_QOS)
+                TwistStamped, interface.SETPOINT, self._on_setpoint, interface.COMMAND_QOS,
+                fast=True)
         elif self.uav_link == 'external':
             self.sub_uav_odom = self.create_subscription(
-                Odometry, interface.MAVLINK_ODOM, self._on_uav_odom, interface.SENSOR_QOS)
+                Odometry, interface.MAVLINK_ODOM, self._on_uav_odom, interface.SENSOR_QOS,
+                fast=True)
         self.pub_scenario.publish(String(data=yaml.safe_dump(to_dict(self.scenario),
                                                              sort_keys=False)))
         self._control_timer = self.create_timer(0.05, self._on_control, clock=self._steady)

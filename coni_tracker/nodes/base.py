@@ -11,6 +11,7 @@ is validated the same way, and refused with a reason that names the parameter.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import signal
@@ -370,6 +371,17 @@ class _LinkedPublisher:
         return getattr(self._dds, name)
 
 
+@functools.cache
+def _typestore():
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def ros_type_name(msg_type) -> str:
+    """'pkg/msg/Name' of an rclpy message class (e.g. nav_msgs/msg/Odometry)."""
+    return f'{msg_type.__module__.split(".", 1)[0]}/msg/{msg_type.__name__}'
+
+
 class DiagnosedNode(Node):
     """A Node that publishes `self.diagnostics()` on /diagnostics at 1 Hz of wall time.
 
@@ -385,6 +397,7 @@ class DiagnosedNode(Node):
         self._diag_timer = self.create_timer(self.DIAGNOSTICS_PERIOD, self._publish_diagnostics,
                                              clock=self._steady)
         self._warned: dict[str, bool] = {}
+        self.undecodable = 0                 # fast subscriptions' messages that did not decode
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
@@ -392,12 +405,36 @@ class DiagnosedNode(Node):
         return pub if links is None or topic not in links.topics else _LinkedPublisher(
             links, topic, pub)
 
-    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+    def create_subscription(self, msg_type, topic, callback, qos_profile, *, fast=False,
+                            **kwargs):
+        """rclpy's, plus in-process delivery on `LocalLinks` topics; `fast`: decode the
+        serialised message with rosbags (`_fast_decoding`) instead of rclpy."""
         links = self._links
         if links is not None and topic in links.topics:
             links.callbacks[topic].append(callback)
             return None
+        if fast:
+            callback, kwargs['raw'] = self._fast_decoding(msg_type, topic, callback), True
         return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+
+    def _fast_decoding(self, msg_type, topic: str, callback):
+        """A raw-message callback that decodes the CDR with rosbags' decoder and calls
+        `callback` with the result, an object with the message's fields (what the conversions
+        read); rclpy builds its message objects 3-4x slower (Odometry 132 vs 29 us, Imu 66 vs
+        22 us on the 2026-12-16 host), and on the sensor path that is latency. A message that
+        does not decode is dropped and counted (`undecodable`)."""
+        deserialize, name = _typestore().deserialize_cdr, ros_type_name(msg_type)
+
+        def on_raw(cdr: bytes) -> None:
+            try:
+                msg = deserialize(cdr, name)
+            except Exception as exc:        # DDS matched the type: corrupt data only
+                self.undecodable += 1
+                self.get_logger().warning(f'{topic}: undecodable {name} dropped ({exc})',
+                                          throttle_duration_sec=5.0)
+                return
+            callback(msg)
+        return on_raw
 
     def now(self) -> float:
         """Node clock (sim time under use_sim_time) in seconds."""
@@ -409,6 +446,8 @@ class DiagnosedNode(Node):
 
     def _publish_diagnostics(self) -> None:
         level, message, values = self.diagnostics()
+        if self.undecodable:
+            values['undecodable messages'] = self.undecodable
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [diagnostic_status(self, level, message, values)]

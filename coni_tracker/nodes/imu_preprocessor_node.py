@@ -52,7 +52,8 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.pub_imu = self.create_publisher(Imu, interface.MEASURED_IMU, interface.SENSOR_QOS)
         self.pub_accel = self.create_publisher(AccelStamped, interface.MEASURED_ACCEL,
                                                interface.SENSOR_QOS)
-        self.create_subscription(Imu, interface.UGV_IMU, self._on_imu, interface.SENSOR_QOS)
+        self.create_subscription(Imu, interface.UGV_IMU, self._on_imu, interface.SENSOR_QOS,
+                                 fast=True)
 
     def _reconfigure(self, cfg, quiet: bool = False) -> None:
         if not quiet:

@@ -97,7 +97,7 @@ class MavlinkBridgeNode(DiagnosedNode):
         self.pub_armed = self.create_publisher(Bool, interface.MAVLINK_ARMED,
                                                interface.LATCHED_QOS)
         self.sub = self.create_subscription(TwistStamped, interface.SETPOINT, self._on_setpoint,
-                                            interface.COMMAND_QOS)
+                                            interface.COMMAND_QOS, fast=True)
         self.command_services = [self.create_service(Trigger, f'{interface.MAVLINK_NS}/{name}',
                                              self._service(name)) for name in COMMANDS]
         self._published_state = None

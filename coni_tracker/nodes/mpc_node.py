@@ -124,13 +124,13 @@ class MpcNode(DiagnosedNode):
         self.pub_config = self.create_publisher(String, interface.MPC_CONFIG,
                                                 interface.LATCHED_QOS)
         self.create_subscription(Odometry, interface.RELATIVE_ODOM, self._on_relative,
-                                 interface.SENSOR_QOS)
+                                 interface.SENSOR_QOS, fast=True)
         self.create_subscription(TwistWithCovarianceStamped, interface.PREVIEW_TWIST,
-                                 self._on_preview_twist, interface.SENSOR_QOS)
+                                 self._on_preview_twist, interface.SENSOR_QOS, fast=True)
         self.create_subscription(AccelWithCovarianceStamped, interface.PREVIEW_ACCEL,
-                                 self._on_preview_accel, interface.SENSOR_QOS)
+                                 self._on_preview_accel, interface.SENSOR_QOS, fast=True)
         self.create_subscription(Float64, interface.CONFIDENCE, self._on_confidence,
-                                 interface.SENSOR_QOS)
+                                 interface.SENSOR_QOS, fast=True)
         self.create_subscription(PoseStamped, interface.REFERENCE, self._on_reference,
                                  interface.COMMAND_QOS)
         self._wait_timer = self.create_timer(self._budget(), self._on_wait_expired,
@@ -138,7 +138,7 @@ class MpcNode(DiagnosedNode):
         self._tick_timer = None
         if self.use_sim_time:
             self.create_subscription(Clock, interface.CLOCK, self._on_clock,
-                                     interface.CLOCK_SUB_QOS)
+                                     interface.CLOCK_SUB_QOS, fast=True)
         else:
             self._tick_timer = self.create_timer(self.cfg.mpc.dt, self._on_timer)
         self._publish_config()

@@ -83,9 +83,10 @@ class UkfNode(DiagnosedNode):
         self.pub_prev_accel = self.create_publisher(
             AccelWithCovarianceStamped, interface.PREVIEW_ACCEL, interface.SENSOR_QOS)
         self.pub_conf = self.create_publisher(Float64, interface.CONFIDENCE, interface.SENSOR_QOS)
-        self.create_subscription(Imu, interface.MEASURED_IMU, self._on_imu, interface.SENSOR_QOS)
+        self.create_subscription(Imu, interface.MEASURED_IMU, self._on_imu, interface.SENSOR_QOS,
+                                 fast=True)
         self.create_subscription(AccelStamped, interface.MEASURED_ACCEL, self._on_accel,
-                                 interface.SENSOR_QOS)
+                                 interface.SENSOR_QOS, fast=True)
 
     def _build(self, cfg) -> None:
         self.cfg = cfg
