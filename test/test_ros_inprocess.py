@@ -85,8 +85,8 @@ def ros_run(request):
                     'mpc_wait_timeouts': nodes[2].wait_timeouts}
         links = nodes[0]._links
         if request.param:   # every measurement and preview went through the links
-            assert links.delivered[interface.MEASURED_IMU] == nodes[0].published > 1000
-            assert links.delivered[interface.PREVIEW_TWIST] >= round(DURATION / 0.01)
+            assert links.delivered['measurement'] == nodes[0].published > 1000
+            assert links.delivered['preview'] >= round(DURATION / 0.01)
             assert len(msgs[interface.PREVIEW_TWIST]) > 0.9 * round(DURATION / 0.01)
         else:
             assert links is None

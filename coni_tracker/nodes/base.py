@@ -326,46 +326,56 @@ def diagnostic_status(node: Node, level, message: str, values: dict,
 
 
 class LocalLinks:
-    """In-process delivery between the nodes of one process (`composed_node`), what rclcpp's
-    intra-process communication does and rclpy lacks.
+    """In-process hand-over between the nodes of one process (`composed_node`), what rclcpp's
+    intra-process communication does and rclpy lacks, one step further: the data itself (a
+    `PlatformMeasurement`, a `PlatformEstimate`) goes from the producing node's callback to the
+    consuming one's, with no message built, serialised or converted back.
 
-    For each topic in `topics` the nodes built with these links get no DDS subscription; a
-    publisher calls the in-process callbacks directly, in publish order, with the message
-    object itself (no serialisation, no middleware, no executor round trip), and publishes on
-    DDS as well only while a subscriber in another process (an observer, a recorder) matches.
-    Messages published on these topics by other processes are not received in this process.
+    Each channel is what a set of topics carries (CHANNELS). A node built with these links
+    that takes a channel (`DiagnosedNode.link_in`) does not subscribe its topics; the producer
+    publishes them on DDS only while a subscriber in another process (an observer, a recorder)
+    matches (`_ObservedPublisher`). Messages published on those topics by other processes are
+    not received in this process.
     """
 
-    def __init__(self, topics):
-        self.topics = frozenset(topics)
-        self.callbacks: dict[str, list] = {t: [] for t in self.topics}
-        self.delivered = dict.fromkeys(self.topics, 0)
+    CHANNELS: typing.ClassVar[dict[str, tuple[str, ...]]] = {
+        'measurement': (interface.MEASURED_IMU, interface.MEASURED_ACCEL),
+        'preview': (interface.PREVIEW_TWIST, interface.PREVIEW_ACCEL, interface.CONFIDENCE),
+    }
+
+    def __init__(self):
+        self.topics = frozenset(t for topics in self.CHANNELS.values() for t in topics)
+        self.consumers: dict[str, list] = {name: [] for name in self.CHANNELS}
+        self.delivered = dict.fromkeys(self.CHANNELS, 0)
+
+    def send(self, channel: str, data) -> None:
+        """Hand `data` to every consumer of `channel`, in the order they linked in."""
+        for callback in self.consumers[channel]:
+            callback(data)
+        self.delivered[channel] += 1
 
 
-class _LinkedPublisher:
-    """A publisher on a `LocalLinks` topic: local callbacks first-hand, DDS when observed."""
+class _ObservedPublisher:
+    """A publisher on a `LocalLinks` topic: publishes on DDS only while it is observed."""
 
     RECOUNT_S = 0.25
     """How often the DDS subscriber count is read again [s] (a matched subscriber is served
-    at most this late; reading it costs about as much as the local delivery)."""
+    at most this late; reading it costs about as much as building the message)."""
 
-    def __init__(self, links: LocalLinks, topic: str, publisher):
-        self._links, self._topic, self._dds = links, topic, publisher
-        self._callbacks = links.callbacks[topic]
-        self._observed, self._counted_at = False, -math.inf
-
-    def publish(self, msg) -> None:
-        now = time.monotonic()
-        if now - self._counted_at >= self.RECOUNT_S:
-            self._observed, self._counted_at = self._dds.get_subscription_count() > 0, now
-        if self._observed:
-            self._dds.publish(msg)
-        for callback in self._callbacks:
-            callback(msg)
-        self._links.delivered[self._topic] += 1
+    def __init__(self, publisher):
+        self._dds = publisher
+        self._count, self._counted_at = 0, -math.inf
 
     def get_subscription_count(self) -> int:
-        return self._dds.get_subscription_count() + len(self._callbacks)
+        """The DDS subscriber count, read at most every RECOUNT_S."""
+        now = time.monotonic()
+        if now - self._counted_at >= self.RECOUNT_S:
+            self._count, self._counted_at = self._dds.get_subscription_count(), now
+        return self._count
+
+    def publish(self, msg) -> None:
+        if self.get_subscription_count():
+            self._dds.publish(msg)
 
     def __getattr__(self, name):
         return getattr(self._dds, name)
@@ -385,7 +395,7 @@ def ros_type_name(msg_type) -> str:
 class DiagnosedNode(Node):
     """A Node that publishes `self.diagnostics()` on /diagnostics at 1 Hz of wall time.
 
-    `links` (a `LocalLinks`, composed processes only) carries its topics in-process."""
+    `links` (a `LocalLinks`, composed processes only) carries its channels in-process."""
 
     DIAGNOSTICS_PERIOD = 1.0
 
@@ -402,17 +412,25 @@ class DiagnosedNode(Node):
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         links = self._links
-        return pub if links is None or topic not in links.topics else _LinkedPublisher(
-            links, topic, pub)
+        return pub if links is None or topic not in links.topics else _ObservedPublisher(pub)
+
+    def link_in(self, channel: str, callback) -> bool:
+        """Take `channel` (`LocalLinks.CHANNELS`) in-process: True if this node has links
+        (then `callback(data)` receives it and its topics need no subscription)."""
+        if self._links is None:
+            return False
+        self._links.consumers[channel].append(callback)
+        return True
+
+    def link_out(self, channel: str, data) -> None:
+        """Hand `data` to the in-process consumers of `channel` (none without links)."""
+        if self._links is not None:
+            self._links.send(channel, data)
 
     def create_subscription(self, msg_type, topic, callback, qos_profile, *, fast=False,
                             **kwargs):
-        """rclpy's, plus in-process delivery on `LocalLinks` topics; `fast`: decode the
-        serialised message with rosbags (`_fast_decoding`) instead of rclpy."""
-        links = self._links
-        if links is not None and topic in links.topics:
-            links.callbacks[topic].append(callback)
-            return None
+        """rclpy's; `fast`: decode the serialised message with rosbags (`_fast_decoding`)
+        instead of rclpy."""
         if fast:
             callback, kwargs['raw'] = self._fast_decoding(msg_type, topic, callback), True
         return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)

@@ -4,9 +4,10 @@
 
 Each node reads its own section of the params file, exactly as when it runs alone. With the
 simulator (default) the process ends when the scenario does. The three onboard nodes hand
-their measurements and previews to each other in-process (`LocalLinks`: no serialisation, no
-middleware hop; still published on DDS while another process subscribes); `--dds-links` makes
-them talk over DDS instead, as separate processes do.
+their measurements and previews to each other in-process (`LocalLinks`: the objects
+themselves, no message, no serialisation, no middleware hop; the topics are still published
+on DDS while another process subscribes); `--dds-links` makes them talk over DDS instead, as
+separate processes do.
 """
 from __future__ import annotations
 
@@ -15,7 +16,6 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from coni_tracker.nodes import interface
 from coni_tracker.nodes.base import LocalLinks, run
 from coni_tracker.nodes.imu_preprocessor_node import ImuPreprocessorNode
 from coni_tracker.nodes.mpc_node import MpcNode
@@ -24,20 +24,15 @@ from coni_tracker.nodes.ukf_node import UkfNode
 ONBOARD = (ImuPreprocessorNode, UkfNode, MpcNode)
 
 
-LINKED_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface.PREVIEW_TWIST,
-                 interface.PREVIEW_ACCEL, interface.CONFIDENCE)
-"""Topics between the three onboard nodes, carried in-process with `intra_process`."""
-
-
 def build(with_sim: bool = True, context=None, overrides: dict | None = None,
           intra_process: bool = False) -> list:
     """The nodes (simulator last), each built with its `parameter_overrides` from
     `overrides[node_name]` (a list of rclpy Parameters); with `intra_process` the onboard
-    nodes talk over `LocalLinks` on LINKED_TOPICS instead of DDS."""
+    nodes hand their measurements and previews over `LocalLinks` instead of DDS."""
     from sim_bridge.sim_node import SimNode
     classes = (*ONBOARD, SimNode) if with_sim else ONBOARD
     overrides = overrides or {}
-    links = LocalLinks(LINKED_TOPICS) if intra_process else None
+    links = LocalLinks() if intra_process else None
     return [cls(context=context, parameter_overrides=overrides.get(cls.NODE_NAME, []),
                 **({'links': links} if cls in ONBOARD else {}))
             for cls in classes]
@@ -49,7 +44,8 @@ def main(args=None) -> int:
     p.add_argument('--no-sim', action='store_true', help='only the three onboard nodes')
     p.add_argument('--dds-links', action='store_true',
                    help='the onboard nodes talk over DDS as separate processes do (default: '
-                        'in-process delivery on ' + ', '.join(LINKED_TOPICS) + ')')
+                        'in-process hand-over of what ' + ', '.join(sorted(LocalLinks().topics))
+                        + ' carry)')
     opts = p.parse_args(argv[1:])
     return run(lambda: build(not opts.no_sim, intra_process=not opts.dds_links), args,
                name='composed_node')

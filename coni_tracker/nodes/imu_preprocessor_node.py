@@ -3,9 +3,10 @@
 Subscribes /ugv/imu (sensor_msgs/Imu: raw gyro and specific force in the IMU frame, REP-145).
 Publishes /ugv/platform/measured/imu (sensor_msgs/Imu in `ugv`: omega_G and a_app_G) and
 /ugv/platform/measured/accel (geometry_msgs/AccelStamped in `ugv`: a_app_G, alpha_meas), one
-pair per accepted sample with the sample's stamp. The computation is
-`coni_tracker.preprocessing.ImuPreprocessor`; non-finite and out-of-order samples are dropped
-by it and counted here.
+pair per accepted sample with the sample's stamp (in a composed process: the measurement
+itself to the UKF node, `LocalLinks`, and the pair only while another process subscribes).
+The computation is `coni_tracker.preprocessing.ImuPreprocessor`; non-finite and out-of-order
+samples are dropped by it and counted here.
 """
 from __future__ import annotations
 
@@ -78,9 +79,12 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.imu_in.accept(sample.t)
         if meas is None:
             return
-        self._out = imu, accel = measurement_to_msgs(meas, self.frame_id, self._out)
-        self.pub_imu.publish(imu)
-        self.pub_accel.publish(accel)
+        if (self._links is None or self.pub_imu.get_subscription_count()
+                or self.pub_accel.get_subscription_count()):
+            self._out = imu, accel = measurement_to_msgs(meas, self.frame_id, self._out)
+            self.pub_imu.publish(imu)
+            self.pub_accel.publish(accel)
+        self.link_out('measurement', meas)
         self.published += 1
 
     def diagnostics(self):

@@ -62,6 +62,7 @@ from coni_tracker.nodes.conversions import (
     stamp_to_sec,
 )
 from coni_tracker.params import to_dict
+from coni_tracker.types import PlatformEstimate
 
 _EPS = 1e-6
 
@@ -125,12 +126,13 @@ class MpcNode(DiagnosedNode):
                                                 interface.LATCHED_QOS)
         self.create_subscription(Odometry, interface.RELATIVE_ODOM, self._on_relative,
                                  interface.SENSOR_QOS, fast=True)
-        self.create_subscription(TwistWithCovarianceStamped, interface.PREVIEW_TWIST,
-                                 self._on_preview_twist, interface.SENSOR_QOS, fast=True)
-        self.create_subscription(AccelWithCovarianceStamped, interface.PREVIEW_ACCEL,
-                                 self._on_preview_accel, interface.SENSOR_QOS, fast=True)
-        self.create_subscription(Float64, interface.CONFIDENCE, self._on_confidence,
-                                 interface.SENSOR_QOS, fast=True)
+        if not self.link_in('preview', self._on_estimate):
+            self.create_subscription(TwistWithCovarianceStamped, interface.PREVIEW_TWIST,
+                                     self._on_preview_twist, interface.SENSOR_QOS, fast=True)
+            self.create_subscription(AccelWithCovarianceStamped, interface.PREVIEW_ACCEL,
+                                     self._on_preview_accel, interface.SENSOR_QOS, fast=True)
+            self.create_subscription(Float64, interface.CONFIDENCE, self._on_confidence,
+                                     interface.SENSOR_QOS, fast=True)
         self.create_subscription(PoseStamped, interface.REFERENCE, self._on_reference,
                                  interface.COMMAND_QOS)
         self._wait_timer = self.create_timer(self._budget(), self._on_wait_expired,
@@ -238,7 +240,9 @@ class MpcNode(DiagnosedNode):
         for old in [k for k in self._pending_platform if k < key]:
             del self._pending_platform[old]
             self.unpaired += 1
-        est = estimate_from_msgs(pair[0], pair[1], self.confidence)
+        self._on_estimate(estimate_from_msgs(pair[0], pair[1], self.confidence))
+
+    def _on_estimate(self, est: PlatformEstimate) -> None:
         if self.plat_time.observe(self.plat_in.last is not None and est.t <= self.plat_in.last):
             self._restart('platform-estimate time went back for good')
         last = self.plat_in.last

@@ -12,6 +12,9 @@ Publishes:
                                         last measurement at or before each control tick
                                         (`preview_on_ticks`, else for every measurement);
   /ugv/platform/confidence              c_ukf (eq. 2.11), std_msgs/Float64, with the preview.
+In a composed process the measurement comes from the preprocessor node and the preview goes
+to the MPC node in-process (`LocalLinks`: the objects themselves); the preview topics are
+then published only while another process subscribes.
 The filter is `coni_tracker.platform.PlatformPipeline` fed at its measurement stage (without
 the UKF, variants no_ukf/mpc_only, estimate = preview = the raw measurement).
 """
@@ -44,6 +47,7 @@ from coni_tracker.nodes.conversions import (
     stamp_ns,
 )
 from coni_tracker.platform import PlatformPipeline
+from coni_tracker.types import PlatformMeasurement
 from coni_tracker.ukf import closes_tick
 
 MAX_PENDING = 16
@@ -83,10 +87,11 @@ class UkfNode(DiagnosedNode):
         self.pub_prev_accel = self.create_publisher(
             AccelWithCovarianceStamped, interface.PREVIEW_ACCEL, interface.SENSOR_QOS)
         self.pub_conf = self.create_publisher(Float64, interface.CONFIDENCE, interface.SENSOR_QOS)
-        self.create_subscription(Imu, interface.MEASURED_IMU, self._on_imu, interface.SENSOR_QOS,
-                                 fast=True)
-        self.create_subscription(AccelStamped, interface.MEASURED_ACCEL, self._on_accel,
-                                 interface.SENSOR_QOS, fast=True)
+        if not self.link_in('measurement', self._on_measurement):
+            self.create_subscription(Imu, interface.MEASURED_IMU, self._on_imu,
+                                     interface.SENSOR_QOS, fast=True)
+            self.create_subscription(AccelStamped, interface.MEASURED_ACCEL, self._on_accel,
+                                     interface.SENSOR_QOS, fast=True)
 
     def _build(self, cfg) -> None:
         self.cfg = cfg
@@ -114,14 +119,13 @@ class UkfNode(DiagnosedNode):
             for old in [k for k in self._pending if k < key]:   # the other half was lost
                 del self._pending[old]
                 self.unpaired += 1
-            self._on_measurement(pair[0], pair[1])
+            self._on_measurement(measurement_from_msgs(pair[0], pair[1], self.cfg.preprocess))
         elif len(self._pending) > MAX_PENDING:
             del self._pending[min(self._pending)]
             self.unpaired += 1
 
     # -- filter ---------------------------------------------------------------------------
-    def _on_measurement(self, imu: Imu, accel: AccelStamped) -> None:
-        meas = measurement_from_msgs(imu, accel, self.cfg.preprocess)
+    def _on_measurement(self, meas: PlatformMeasurement) -> None:
         vals = (meas.t, meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G)
         backwards = self._last_t is not None and meas.t <= self._last_t
         if self.time_base.observe(backwards):
@@ -161,6 +165,8 @@ class UkfNode(DiagnosedNode):
                                                               self._out.get(pub_tw))
                 pub_ac.publish(ac)
                 pub_tw.publish(tw)
+        if publish_preview:
+            self.link_out('preview', preview)
         self.published += 1
 
     def _serves_tick(self, t: float) -> bool:
