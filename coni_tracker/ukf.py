@@ -175,12 +175,18 @@ class _BatchedUkf(UnscentedKalmanFilter):
         """Hook on the predicted P (identity here; `PlatformUkf` sets its SPD repair)."""
         return P
 
-    def predict(self, dt=None) -> None:
-        self.sigmas_f = self.fx(self.points_fn.sigma_points(self.x, self.P),
-                                self._dt if dt is None else dt)
-        self.x, self.P = unscented_transform(self.sigmas_f, self.Wm, self.Wc, self.Q)
-        self.P = self.condition(self.P)
-        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
+    def prior(self, dt, Q) -> tuple:
+        """(x, P, sigma points) predicted over dt with process noise Q; the filter's state is
+        not changed (`condition` may cache P's factor)."""
+        sigmas = self.fx(self.points_fn.sigma_points(self.x, self.P), dt)
+        x, P = unscented_transform(sigmas, self.Wm, self.Wc, Q)
+        P = self.condition(P)
+        return x, P, self.points_fn.sigma_points(x, P)
+
+    def predict(self, dt=None, prior=None) -> None:
+        """Eqs. (2.7-2.8), or take a `prior` computed earlier for this state, dt and Q."""
+        self.x, self.P, self.sigmas_f = prior or self.prior(self._dt if dt is None else dt,
+                                                            self.Q)
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
     def update(self, z) -> None:
@@ -273,6 +279,7 @@ class PlatformUkf:
         self.gyro_noise = NoiseMonitor(cfg.sigma_omega, cfg.noise_tau_s)
         self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
         self._factor: tuple | None = None    # (P, S): P symmetric SPD, S' S = P (upper S)
+        self._ahead: tuple | None = None     # (x, P, dt, Q, prior, factor): `_prepare_prior`
         self.points = _SigmaPoints(DIM_X, alpha=cfg.sp_alpha, beta=cfg.sp_beta,
                                    kappa=cfg.sp_kappa, sqrt_method=self._sqrt)
         self.kf = _BatchedUkf(dim_x=DIM_X, dim_z=R.shape[0], dt=self.dt_nominal,
@@ -289,6 +296,7 @@ class PlatformUkf:
         self.resets = 0
         self.repairs = 0
         self.steps_detected = 0
+        self.priors_ahead = 0         # filter updates whose prediction was made ahead
         self._smooth = None           # (t, steps, dt, (9,) smoothed preview)
         self._batch: list[PlatformMeasurement] = []
         self._Q_of_dt: dict[float, np.ndarray] = {}
@@ -466,9 +474,35 @@ class PlatformUkf:
         if not dt > 0.0:
             return
         self._ensure_spd()
-        self.kf.Q = self._process_noise(dt)
-        self.kf.predict(dt=dt)              # conditions the predicted P (`_conditioned`)
+        ahead, self._ahead = self._ahead, None
+        if (ahead is not None and ahead[0] is self.kf.x and ahead[1] is self.kf.P
+                and abs(ahead[2] - dt) <= 1e-12):
+            self.kf.Q = ahead[3]
+            self.kf.predict(prior=ahead[4])
+            self._factor = ahead[5]
+            self.priors_ahead += 1
+        else:
+            self.kf.Q = self._process_noise(dt)
+            self.kf.predict(dt=dt)          # conditions the predicted P (`_conditioned`)
         self.t = float(t)
+
+    def _prepare_prior(self, t_next: float, interval: float) -> None:
+        """With batched updates, when the next measurement (expected at t_next) will close
+        the tick: compute the prediction to the batch's mean time now, so that the update on
+        the tick's measurement (the latency path) takes it instead of computing it. It is the
+        same prediction; it is used only if the state is unchanged and the mean time is
+        within 1e-12 s of the expected one."""
+        if not closes_tick(t_next, self.update_period, interval):
+            return
+        times = [m.t for m in self._batch] + [t_next]
+        dt = (1.0 / len(times)) * math.fsum(times) - self.t     # as `_mean` computes it
+        if not dt > 0.0:
+            return
+        self._ensure_spd()
+        factor, Q = self._factor, self._process_noise(dt)
+        prior = self.kf.prior(dt, Q)
+        self._ahead = (self.kf.x, self.kf.P, dt, Q, prior, self._factor)
+        self._factor = factor               # the current P keeps its own factor
 
     def update(self, meas: PlatformMeasurement) -> bool:
         """Take one measurement; True if it was accepted. It is one measurement update
@@ -498,6 +532,7 @@ class PlatformUkf:
         self.updates += 1
         self._batch.append(meas)
         if self.update_period > 0.0 and not closes_tick(meas.t, self.update_period, interval):
+            self._prepare_prior(meas.t + interval, interval)
             return True
         batch, self._batch = self._batch, []
         self._filter_update(batch[0] if len(batch) == 1 else _mean(batch), len(batch))

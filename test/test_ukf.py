@@ -327,3 +327,39 @@ def test_closes_tick_finds_the_last_measurement_at_or_before_each_tick():
     assert closes_tick(0.0199, 0.01, 0.005) and not closes_tick(0.0201, 0.01, 0.005)
     assert all(closes_tick(k * 0.02, 0.01, 0.02) for k in range(1, 5))   # IMU slower than ticks
     assert closes_tick(0.123, 0.01, None)
+
+
+@pytest.mark.parametrize('jitter, drop', [(0.0, 0.0), (0.0, 0.05), (0.4, 0.0)])
+def test_prediction_made_ahead_is_the_prediction(jitter, drop, monkeypatch):
+    """Batched updates predict to the batch's mean time on the measurement before the tick
+    (off the latency path); the update on the tick's measurement takes that prediction. The
+    estimates equal those of a filter that predicts at the update: on a regular stream (every
+    update takes it), with dropped samples and with jittered stamps (where the expected time
+    is wrong and the update predicts anew)."""
+    truth = platform_truth('high', duration=4.0, seed=4, jitter=jitter, drop=drop)
+    pcfg = PreprocessConfig()
+    samples = imu_samples(truth, np.array(pcfg.lever_arm))
+
+    def run():
+        pre = ImuPreprocessor(pcfg)
+        ukf = PlatformUkf(UkfConfig(), pcfg.lever_arm, update_period=0.01)
+        out = []
+        for s in samples:
+            meas = pre.update(s)
+            if meas is not None and ukf.update(meas):
+                est = ukf.estimate()
+                out.append(np.concatenate([[ukf.t], est.omega_G, est.alpha_G, est.a_app_G,
+                                           est.P.ravel()]))
+        return ukf, np.array(out)
+
+    ahead, with_ahead = run()
+    monkeypatch.setattr(PlatformUkf, '_prepare_prior', lambda self, t_next, interval: None)
+    plain, without = run()
+    np.testing.assert_allclose(with_ahead, without, rtol=1e-12, atol=1e-12)
+    assert plain.priors_ahead == 0 and ahead.filter_updates == plain.filter_updates
+    if drop == 0.0 and jitter == 0.0:
+        assert ahead.priors_ahead >= ahead.filter_updates - 2
+    elif drop > 0.0:
+        assert 0.5 * ahead.filter_updates < ahead.priors_ahead < ahead.filter_updates - 10
+    else:
+        assert ahead.priors_ahead < 0.1 * ahead.filter_updates
