@@ -3,9 +3,10 @@
 One control step = gain scheduling (eqs. 3.7-3.8), the LTV model with compensation (eqs.
 3.1-3.3) and the condensed QP (`prepare`), then the relative-state filter, uncertainty
 tightening, the MPC solve and the setpoint mapping (`step`). With mpc.prepare_ahead the first
-part runs between steps, from the platform estimate of the previous step (its omega and alpha
+part runs between steps, from the platform estimate of the previous step (its omega
 extrapolated by one period), so that the time from the newest measurements to the setpoint
-is only the second part; a_app, d and the relative state always enter fresh. The Table 5
+is only the second part; a_app, d and the relative state always enter fresh, the newest alpha
+to first order. The Table 5
 variants are switches of this one class (`ControllerConfig.variant`).
 """
 from __future__ import annotations

@@ -157,7 +157,8 @@ class PreparedQp:
     F: np.ndarray
     """(nu, 10): the linear term's map from [x0 (6), g (3), 1]."""
     u_ref_M: np.ndarray
-    """(N,3): -(M_j p_ref) at each horizon stage; the equilibrium input is u_ref_M - g."""
+    """(Nc,3): -(M_j p_ref) at the stages of the Nc distinct inputs; the equilibrium input is
+    u_ref_M - g."""
     A: np.ndarray
     B: np.ndarray
     """The model's discretised stages (L,6,6), (L,6,3); the affine part is c_j = B_j g."""
@@ -181,12 +182,13 @@ class MpcSolution:
     iterations: int
     solve_ms: float
     fallback: bool
-    _rollout: tuple = field(repr=False, compare=False)   # (x0, A, B, c, U at each stage)
+    _rollout: tuple = field(repr=False, compare=False)   # (x0, A, B, g, U at each stage)
 
     @property
     def x_pred(self) -> np.ndarray:
         """Predicted [p, v] at stages 1..N under the solution, (N,6)."""
-        x, A, B, c, U = self._rollout
+        x, A, B, g, U = self._rollout
+        c = B @ g
         out = np.empty((len(U), 6))
         for j, u in enumerate(U):
             k = min(j, len(A) - 1)
@@ -235,7 +237,6 @@ class LtvMpc:
         self._g_column = (np.arange(self.nu), 6 + np.arange(self.nu) % 3)   # F's g entries
         self._stage_of: dict[int, np.ndarray] = {}      # horizon stage -> model stage, per L
         self._u_prev: np.ndarray | None = None
-        self.stage0: tuple | None = None     # (A_0, B_0, c_0) of the last solve
         self.solves = 0
         self.direct_solves = 0
         self.fallbacks = 0
@@ -329,7 +330,7 @@ class LtvMpc:
     def _osqp(self, H, f, lo, hi, u_ref):
         """OSQP on the cost normalised by the mean of H's diagonal, warm started from the
         shifted previous solution. Returns (U, status, iterations, ok); when not ok, U is that
-        shifted solution (or u_ref) clipped to the box."""
+        shifted solution (or u_ref, (Nc,3)) clipped to the box."""
         scale = 1.0 / (float(H.trace()) / self.nu)
         self._solver.update(Px=(2.0 * scale) * H.ravel()[self._triu_flat], q=(2.0 * scale) * f,
                             l=lo, u=hi)
@@ -341,7 +342,7 @@ class LtvMpc:
         U = res.x
         ok = res.info.status_val == _SOLVED and U is not None and bool(np.all(np.isfinite(U)))
         if not ok:
-            base = shifted if shifted is not None else u_ref[:self.Nc].ravel()
+            base = shifted if shifted is not None else u_ref.ravel()
             U = np.clip(base, lo[:self.nu], hi[:self.nu])
         return U, res.info.status, int(res.info.iter), ok
 
@@ -396,7 +397,8 @@ class LtvMpc:
         F[:, 9] -= (u_sum * weights.r).ravel()
         F[self._g_column] += r_held
         S, info = lapack.dpotrf(H)
-        return PreparedQp(H=H, H_chol=S if info == 0 else None, F=F, u_ref_M=u_ref_M,
+        return PreparedQp(H=H, H_chol=S if info == 0 else None, F=F,
+                          u_ref_M=u_ref_M[:self.Nc],
                           A=A_all, B=B_all, prepare_ms=1e3 * (time.perf_counter() - t_start))
 
     def finish(self, prep: PreparedQp, x0, g, tighten: float = 0.0) -> MpcSolution:
@@ -405,7 +407,7 @@ class LtvMpc:
         t_start = time.perf_counter()
         f = prep.linear_term(x0, g)
         u_ref = prep.u_ref_M - g
-        lo, hi = self._bounds(u_ref[:self.Nc], tighten)
+        lo, hi = self._bounds(u_ref, tighten)
         U = self._direct(prep, f, lo, hi) if self.cfg.direct_solve else None
         direct = U is not None
         if direct:
@@ -417,13 +419,12 @@ class LtvMpc:
         self.fallbacks += not ok
         self._u_prev = U.copy()
         Uc = U.reshape(self.Nc, 3)
-        c = prep.B @ g
-        self.stage0 = (prep.A[0], prep.B[0], c[0])
         solve_ms = prep.prepare_ms + 1e3 * (time.perf_counter() - t_start)
         return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(),
                            status=status, iterations=iterations, solve_ms=solve_ms,
                            fallback=not ok, _rollout=(np.array(x0, dtype=float), prep.A,
-                                                      prep.B, c, Uc[self.stage_input]))
+                                                      prep.B, np.array(g, dtype=float),
+                                                      Uc[self.stage_input]))
 
     def solve(self, x0, p_ref, model: Model, weights: Weights, tighten: float = 0.0,
               ) -> MpcSolution:
