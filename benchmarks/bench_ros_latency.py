@@ -20,7 +20,8 @@ simulated run, per simulated second (less load-dependent than the latency).
 Period jitter: the spread of the intervals between successive setpoints (nominal 10 ms). A
 period is on time when its setpoint arrives within one control period of its IMU sample and no
 tick was skipped. Targets: median <= 3 ms, p99 <= 10 ms, >= 98 % of periods on time.
-Prints a report; the last line is JSON.
+Prints a report with bench_controller.py's host-speed yardsticks (the figures move with the
+host's speed); the last line is JSON.
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from bench_controller import host_reference
 
 TARGETS = {'median_ms': 3.0, 'p99_ms': 10.0, 'on_time': 0.98}
 CDR_STAMP = struct.Struct('<iI')   # std_msgs/Header.stamp (sec, nanosec), little-endian CDR
@@ -74,6 +76,7 @@ def main() -> int:
     from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
     from sim_bridge.scenario import load_scenario
 
+    host_py_s, host_numpy_us = host_reference()     # before any node runs
     scenario = load_scenario(args.scenario, {'duration': args.duration})
     tmp = Path(tempfile.mkdtemp(prefix='bench_ros_latency_'))
     params = {
@@ -168,6 +171,7 @@ def main() -> int:
         'cpu_per_sim_s': cpu, 'cpu_total_per_sim_s': sum(cpu.values()),
         'probe_cpu_per_sim_s': probe_cpu,
         'node_exit_codes': codes, 'cpus': os.cpu_count(),
+        'host_python_s': host_py_s, 'host_numpy_us': host_numpy_us,
         'load_avg_1min': os.getloadavg()[0],
     }
     print(f'IMU -> setpoint latency over {len(lat)} ticks: median {report["median_ms"]:.2f} ms, '
@@ -184,8 +188,9 @@ def main() -> int:
     print('CPU seconds per simulated second: '
           + ', '.join(f'{n} {c:.2f}' for n, c in cpu.items())
           + f' (total {report["cpu_total_per_sim_s"]:.2f}; this probe {probe_cpu:.2f})')
-    print(f'machine: {os.cpu_count()} CPUs, load average {report["load_avg_1min"]:.2f}; '
-          f'node logs in {tmp / "logs"}')
+    print(f'machine: {os.cpu_count()} CPUs, load average {report["load_avg_1min"]:.2f}, host '
+          f'reference {host_py_s:.2f} s per 10^7 Python additions, {host_numpy_us:.1f} us per '
+          f'small-numpy call (bench_controller.py); node logs in {tmp / "logs"}')
     print(json.dumps(report))
     return 0
 
