@@ -5,6 +5,7 @@ relative state) on simulated time, one control period at a time, and injects: Na
 timestamps going backwards, a burst, a 0.5 s IMU blackout and a 0.5 s relative-state dropout;
 then it restarts its clock at 0 (a restarted simulator).
 """
+import dataclasses
 import math
 from collections import defaultdict
 
@@ -301,3 +302,40 @@ def test_a_restarted_clock_restarts_the_nodes(faulted_run):
     assert len(tail) >= 40 and all(m.status[0].message == 'mpc' for m in tail)
     for node in ('imu_preprocessor', 'ukf', 'mpc'):
         assert diag['restart'][node][2]['time-base restarts'] >= 1, node
+
+
+def test_ukf_node_restarts_on_a_non_finite_filter_output(monkeypatch):
+    """A NaN out of the filter is not handed on: the node restarts the filter, then recovers."""
+    from coni_tracker.nodes.ukf_node import UkfNode
+    from coni_tracker.preprocessing import ImuPreprocessor
+    with ros_support.ros_context() as ctx:
+        ukf = UkfNode(context=ctx)
+        handed = []
+        monkeypatch.setattr(ukf, 'link_out', lambda channel, est: handed.append(est))
+        pre = ImuPreprocessor(ukf.cfg.preprocess)
+        rng = np.random.default_rng(1)
+
+        def feed(t0: float, seconds: float) -> None:
+            for i in range(round(seconds / (DT / 2))):
+                accel = np.array([0.0, 0.0, GRAVITY]) + 0.02 * rng.standard_normal(3)
+                meas = pre.update(ImuSample(t0 + i * DT / 2, 0.01 * rng.standard_normal(3),
+                                            accel))
+                if meas is not None:
+                    ukf._on_measurement(meas)
+
+        feed(0.0, 0.5)
+        first = ukf.pipeline
+        assert first.ukf.initialised and handed
+        good = first.estimate
+
+        def poisoned():
+            return dataclasses.replace(good(), a_app_G=np.full(3, math.nan))
+        monkeypatch.setattr(first, 'estimate', poisoned)
+        n = len(handed)
+        feed(0.5, DT / 2)                           # the sample that closes the tick at 0.5 s
+        assert ukf.pipeline is not first            # restarted at the first bad output
+        assert len(handed) == n                     # and nothing handed on from it
+        feed(0.505, 0.5)
+        assert len(handed) > n + 40                 # a preview per tick again
+        assert all(np.all(np.isfinite(e.a_app_G)) for e in handed)
+        ukf.destroy_node()
