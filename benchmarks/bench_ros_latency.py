@@ -11,6 +11,10 @@ not count), so no clocks are compared across processes: it is the time from the 
 leaving the simulator to the setpoint reaching a subscriber (IMU -> preprocessor -> UKF ->
 MPC -> probe, four DDS hops and the three computations). The report also gives the same
 difference of the writers' source times (simulator -> MPC publish, one host clock).
+The probe takes its queued messages every PROBE_READ_EVERY seconds, without an executor
+(0.02-0.03 CPU-s per simulated second): an executor woken by every message took 0.2 CPU-s
+per second at the moments the nodes work, on two cores, and added 0.1-0.5 ms to the medians
+(2026-12-17, six interleaved pairs).
 
 CPU: user + system time of each node process (from /proc) and of this probe over the
 simulated run, per simulated second (less load-dependent than the latency).
@@ -42,6 +46,7 @@ from bench_controller import host_reference
 TARGETS = {'median_ms': 3.0, 'p99_ms': 10.0, 'on_time': 0.98}
 CDR_STAMP = struct.Struct('<iI')   # std_msgs/Header.stamp (sec, nanosec), little-endian CDR
 CPU_SAMPLE_EVERY = 50              # setpoints between CPU readings
+PROBE_READ_EVERY = 0.1             # s between the probe's reads of its queues
 
 
 def main() -> int:
@@ -68,8 +73,8 @@ def main() -> int:
         os.environ['CONI_TRACKER_EXECUTOR'] = args.executor
     import rclpy
     from geometry_msgs.msg import TwistStamped
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
 
     from coni_tracker.nodes import interface
@@ -108,12 +113,23 @@ def main() -> int:
             into.setdefault(sec * 1_000_000_000 + nanosec,
                             (info['received_timestamp'], info['source_timestamp']))
         return on_message
-    probe.create_subscription(Imu, interface.UGV_IMU, recorder(imu_rx), interface.SENSOR_QOS,
-                              raw=True)
-    probe.create_subscription(TwistStamped, interface.SETPOINT, recorder(sp_rx),
-                              interface.COMMAND_QOS, raw=True)
-    executor = SingleThreadedExecutor()
-    executor.add_node(probe)
+    # queues deep enough for PROBE_READ_EVERY of messages: the probe reads them in bursts
+    depth = int(4 * PROBE_READ_EVERY / 0.005)
+    subs = [(probe.create_subscription(msg_type, topic, lambda _: None,
+                                       QoSProfile(depth=depth, reliability=reliability),
+                                       raw=True), recorder(into))
+            for msg_type, topic, reliability, into in (
+                (Imu, interface.UGV_IMU, ReliabilityPolicy.BEST_EFFORT, imu_rx),
+                (TwistStamped, interface.SETPOINT, ReliabilityPolicy.RELIABLE, sp_rx))]
+
+    def read_queued() -> None:
+        """Take every message queued at the probe, without an executor (what an executor's
+        subscription callback does; the probe's Python runs only here, and the reception
+        times were stamped by the middleware on arrival)."""
+        for sub, on_message in subs:
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    on_message(*taken)
     group = ProcessGroup(log_dir=tmp / 'logs', new_session=True)
     try:
         if args.composed:
@@ -128,7 +144,8 @@ def main() -> int:
         cpu0 = cpu1 = None      # CPU seconds per process at the first and the latest setpoint
         n_sp = 0
         while group.alive('sim') and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+            time.sleep(PROBE_READ_EVERY)
+            read_queued()
             if len(sp_rx) >= n_sp + (CPU_SAMPLE_EVERY if n_sp else 1):
                 n_sp = len(sp_rx)
                 cpu = {n: cpu_seconds(group.procs[n].popen.pid) for n in nodes}
@@ -136,7 +153,6 @@ def main() -> int:
                 cpu0, cpu1 = cpu0 or (cpu, max(sp_rx)), (cpu, max(sp_rx))
     finally:
         codes = group.stop()
-        executor.shutdown()
         probe.destroy_node()
         rclpy.try_shutdown()
 
