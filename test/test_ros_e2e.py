@@ -7,6 +7,7 @@ import json
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -174,3 +175,35 @@ def test_composed_onboard_process_tracks_within_the_bound(tmp_path):
     assert metrics['steps'] == metrics['steps_expected'] == round(duration / 0.01)
     assert metrics['warnings'] == []
     assert metrics['rmse'] < RMSE_BOUND
+
+
+STUCK_NODE = '''
+import sys, time
+from rclpy.node import Node
+from coni_tracker.nodes.base import run
+
+class Stuck(Node):
+    NODE_NAME = 'stuck'
+
+    def __init__(self):
+        super().__init__('stuck')
+        self.create_timer(0.1, lambda: print('up', flush=True))
+
+    def destroy_node(self):      # a teardown that never finishes
+        time.sleep(120)
+
+sys.exit(run(Stuck))
+'''
+
+
+def test_a_stuck_teardown_does_not_keep_the_process():
+    from coni_tracker.nodes.base import SHUTDOWN_GRACE
+    proc = subprocess.Popen([sys.executable, '-c', STUCK_NODE], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == 'up'
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert SHUTDOWN_GRACE - 0.5 < time.monotonic() - t0 < SHUTDOWN_GRACE + 5.0
+    assert proc.returncode == 0
+    assert 'after shutdown (stuck in rclpy or DDS): exiting' in err and 'Traceback' not in err

@@ -16,6 +16,7 @@ import math
 import os
 import signal
 import statistics
+import threading
 import time
 import typing
 from collections import deque
@@ -514,6 +515,7 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
     from coni_tracker.runtime import limit_blas_threads
     logger = name or getattr(node_factory, 'NODE_NAME', 'coni_tracker')
     rclpy.init(args=args)
+    cleaned_up = _start_exit_watchdog(rclpy.get_default_context(), logger)
     limit_blas_threads()
     try:
         executor = make_executor(executor)
@@ -544,7 +546,34 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        cleaned_up.set()
     return code
+
+
+SHUTDOWN_GRACE = 3.0
+"""Wall seconds a process may take to finish after its context shut down (signal or end of
+the run) before it exits anyway. Once in ~100 CI runs a lockstep demo's preprocessor did not
+exit on SIGINT nor SIGTERM and was killed (rclpy 7.1, EventsExecutor; cause not found)."""
+
+
+def _start_exit_watchdog(context, logger: str) -> threading.Event:
+    """A thread that exits the process with 0 if it still runs SHUTDOWN_GRACE after `context`
+    shut down and the returned event is not set (set it when the clean-up is done). The
+    node's work is over by then, a stuck spin or teardown must not keep the process, and the
+    clean-up ignores further signals. Says so on stderr, without the logging machinery, which
+    the stuck code may hold."""
+    cleaned_up = threading.Event()
+
+    def watch() -> None:
+        while context.ok():
+            if cleaned_up.wait(0.25):
+                return
+        if not cleaned_up.wait(SHUTDOWN_GRACE):
+            os.write(2, f'[WARN] [{logger}]: still running {SHUTDOWN_GRACE:g} s after '
+                        f'shutdown (stuck in rclpy or DDS): exiting\n'.encode())
+            os._exit(0)
+    threading.Thread(target=watch, name='exit-watchdog', daemon=True).start()
+    return cleaned_up
 
 
 SPIN_SLICE = 0.25
