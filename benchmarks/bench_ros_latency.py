@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import random
 import struct
@@ -113,8 +114,8 @@ def main() -> int:
             into.setdefault(sec * 1_000_000_000 + nanosec,
                             (info['received_timestamp'], info['source_timestamp']))
         return on_message
-    # queues deep enough for PROBE_READ_EVERY of messages: the probe reads them in bursts
-    depth = int(4 * PROBE_READ_EVERY / 0.005)
+    # queues for 4 x PROBE_READ_EVERY of IMU samples (the faster stream): read in bursts
+    depth = math.ceil(4 * PROBE_READ_EVERY * scenario.imu.rate)
     subs = [(probe.create_subscription(msg_type, topic, lambda _: None,
                                        QoSProfile(depth=depth, reliability=reliability),
                                        raw=True), recorder(into))

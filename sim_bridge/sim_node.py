@@ -63,6 +63,7 @@ from coni_tracker.nodes.base import (
     StartupError,
     declare,
     run,
+    subscribed,
 )
 from coni_tracker.nodes.conversions import (
     finite,
@@ -457,8 +458,7 @@ class SimNode(DiagnosedNode):
             self.endpoint.send_telemetry(t, self.sim.uav.truth())
 
     def _truth_wanted(self) -> bool:
-        return any(p.get_subscription_count() for p in (self.pub_ugv, self.pub_uav,
-                                                         self.pub_accel))
+        return subscribed(self.pub_ugv, self.pub_uav, self.pub_accel)
 
     def _publish_truth(self) -> None:
         tr = self.sim.truth()

@@ -356,6 +356,11 @@ class LocalLinks:
         self.delivered[channel] += 1
 
 
+def subscribed(*publishers) -> bool:
+    """True if any of `publishers` has a subscriber (for work done only to publish)."""
+    return any(p.get_subscription_count() for p in publishers)
+
+
 class _ObservedPublisher:
     """A publisher on a `LocalLinks` topic: publishes on DDS only while it is observed."""
 
@@ -552,8 +557,9 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
 
 SHUTDOWN_GRACE = 3.0
 """Wall seconds a process may take to finish after its context shut down (signal or end of
-the run) before it exits anyway. Once in ~100 CI runs a lockstep demo's preprocessor did not
-exit on SIGINT nor SIGTERM and was killed (rclpy 7.1, EventsExecutor; cause not found)."""
+the run) before it exits anyway. In one fresh-clone CI run (2026-12-17) a lockstep demo's
+preprocessor did not exit on SIGINT nor SIGTERM and was killed (rclpy 7.1, EventsExecutor;
+not reproduced in 4 reruns and 53 benchmark runs; cause not found)."""
 
 
 def _start_exit_watchdog(context, logger: str) -> threading.Event:

@@ -27,6 +27,7 @@ from coni_tracker.nodes.base import (
     declare,
     refuse_changes,
     run,
+    subscribed,
 )
 from coni_tracker.nodes.conversions import imu_sample_from_msg, measurement_to_msgs
 from coni_tracker.preprocessing import ImuPreprocessor
@@ -79,8 +80,7 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.imu_in.accept(sample.t)
         if meas is None:
             return
-        if (self._links is None or self.pub_imu.get_subscription_count()
-                or self.pub_accel.get_subscription_count()):
+        if self._links is None or subscribed(self.pub_imu, self.pub_accel):
             self._out = imu, accel = measurement_to_msgs(meas, self.frame_id, self._out)
             self.pub_imu.publish(imu)
             self.pub_accel.publish(accel)

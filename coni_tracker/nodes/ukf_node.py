@@ -38,6 +38,7 @@ from coni_tracker.nodes.base import (
     declare,
     refuse_changes,
     run,
+    subscribed,
 )
 from coni_tracker.nodes.conversions import (
     estimate_is_valid,
@@ -151,7 +152,7 @@ class UkfNode(DiagnosedNode):
         publish_preview = not self.preview_on_ticks or self._serves_tick(meas.t)
         preview = self.pipeline.estimate() if publish_preview or ukf is None else None
         # x_{k|k} only for a subscriber: nobody else reads it
-        wanted = _subscribed(self.pub_est_twist, self.pub_est_accel)
+        wanted = subscribed(self.pub_est_twist, self.pub_est_accel)
         estimate = (ukf.estimate() if ukf is not None else preview) if wanted else None
         if not all(estimate_is_valid(e) for e in (preview, estimate) if e is not None):
             self.get_logger().error('non-finite filter output: restarting the filter')
@@ -159,19 +160,19 @@ class UkfNode(DiagnosedNode):
             return
         if publish_preview:
             self.pub_conf.publish(Float64(data=float(preview.confidence)))
-            self._publish(preview, self.pub_prev_twist, self.pub_prev_accel)
+            if subscribed(self.pub_prev_twist, self.pub_prev_accel):
+                self._publish(preview, self.pub_prev_twist, self.pub_prev_accel)
             self.link_out('preview', preview)
         if estimate is not None:
             self._publish(estimate, self.pub_est_twist, self.pub_est_accel)
         self.published += 1
 
     def _publish(self, est, pub_twist, pub_accel) -> None:
-        """The (twist, accel) pair of `est`, if another process subscribes either."""
-        if _subscribed(pub_twist, pub_accel):
-            self._out[pub_twist] = tw, ac = estimate_to_msgs(est, self.frame_id,
-                                                             self._out.get(pub_twist))
-            pub_accel.publish(ac)
-            pub_twist.publish(tw)
+        """Publish `est` as the (twist, accel) pair (the messages reused per publisher)."""
+        self._out[pub_twist] = tw, ac = estimate_to_msgs(est, self.frame_id,
+                                                         self._out.get(pub_twist))
+        pub_accel.publish(ac)
+        pub_twist.publish(tw)
 
     def _serves_tick(self, t: float) -> bool:
         """True if the measurement at t is the last one at or before a control tick k dt."""
@@ -198,10 +199,6 @@ class UkfNode(DiagnosedNode):
         if values['measurement dropped (window)']:
             return WARN, 'dropped invalid measurements', values
         return OK, 'ok', values
-
-
-def _subscribed(*publishers) -> bool:
-    return any(p.get_subscription_count() for p in publishers)
 
 
 def main(args=None) -> int:
