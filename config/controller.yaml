@@ -103,3 +103,9 @@ relative_filter:  # Kalman filter of the measured relative state [p, v] with the
   disturbance: true  # estimate a residual acceleration d (offset-free MPC): model errors, drag, thrust lag
   q_dist: 0.02  # random-walk std of d per step [m/s^2] range [1e-09, 10.0]
   d_max: 3.0  # bound on |d| per axis [m/s^2] range [0.0, 50.0]
+takeoff:  # Engagement and take-off: what the controller flies before it tracks the reference.
+  idle_thrust: 1.0  # thrust of the setpoints sent while the autopilot does not fly them (not OFFBOARD and armed): low, level, no rates [m/s^2] range [0.0, 20.0]
+  spool_time: 1.5  # take-off from the ground: the thrust ramps from idle_thrust to hover in this time (and on, up to thrust_max, until lift-off) [s] range [0.1, 20.0]
+  liftoff_height: 0.08  # climb above the point of engagement that counts as lift-off [m] range [0.01, 1.0]
+  climb_speed: 0.6  # peak speed of the reference from where the MPC takes over to the reference (a minimum-jerk path: climb and hand-over) [m/s] range [0.05, 5.0]
+  yaw_rate: 0.6  # rate of the reference yaw from the heading at engagement to the reference yaw [rad/s] range [0.05, 5.0]

@@ -223,6 +223,25 @@ class RelativeFilterConfig:
 
 
 @dataclass(frozen=True)
+class TakeoffConfig:
+    """Engagement and take-off: what the controller flies before it tracks the reference."""
+    idle_thrust: float = param(1.0, 0.0, 20.0, 'm/s^2',
+                               'thrust of the setpoints sent while the autopilot does not fly '
+                               'them (not OFFBOARD and armed): low, level, no rates')
+    spool_time: float = param(1.5, 0.1, 20.0, 's',
+                              'take-off from the ground: the thrust ramps from idle_thrust to '
+                              'hover in this time (and on, up to thrust_max, until lift-off)')
+    liftoff_height: float = param(0.08, 0.01, 1.0, 'm',
+                                  'climb above the point of engagement that counts as lift-off')
+    climb_speed: float = param(0.6, 0.05, 5.0, 'm/s',
+                               'peak speed of the reference from where the MPC takes over to '
+                               'the reference (a minimum-jerk path: climb and hand-over)')
+    yaw_rate: float = param(0.6, 0.05, 5.0, 'rad/s',
+                            'rate of the reference yaw from the heading at engagement to the '
+                            'reference yaw')
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Everything the onboard controller needs."""
     variant: str = param('full', choices=tuple(VARIANTS), doc='ablation switch (Table 5)')
@@ -232,6 +251,7 @@ class ControllerConfig:
     vehicle: VehicleConfig = section(VehicleConfig)
     mpc: MpcConfig = section(MpcConfig)
     relative_filter: RelativeFilterConfig = section(RelativeFilterConfig)
+    takeoff: TakeoffConfig = section(TakeoffConfig)
 
     @property
     def use_ukf(self) -> bool:

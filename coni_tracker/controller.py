@@ -36,7 +36,9 @@ _STATIC = PlatformEstimate(0.0, np.zeros(3), np.zeros(3), GRAVITY * E3)
 class StepReport:
     """What one control step did, for diagnostics, metrics and plots."""
     t: float = 0.0
-    mode: str = 'hold'            # 'mpc', 'static_gravity' (stale platform) or 'hold'
+    mode: str = 'hold'            # 'mpc', 'static_gravity' (stale platform) or 'hold'; the
+    #                               supervisor's 'idle' and 'spool' (engagement.py), no MPC
+    phase: str = 'track'          # the supervisor's phase (engagement.PHASES)
     u_G: np.ndarray = field(default_factory=lambda: np.zeros(3))
     x_G: np.ndarray | None = None  # [p, v] the MPC started from (filtered; before latency)
     weights: Weights | None = None
@@ -87,6 +89,16 @@ class CgsMpcController:
         self._filter_predicted = False       # the filter is at this step's time already
         self._new_state = False
         self.activity = 0.0                  # recent fraction of clipped setpoints
+
+    def reset(self) -> None:
+        """Start afresh at the next step: the relative-state filter (and its disturbance
+        estimate) re-initialised from the next measurement, no prepared QP, no setpoint
+        history, no constraint activity; the platform estimate and the reference stay."""
+        self.filter = RelativeStateFilter(self.cfg.relative_filter)
+        self.latency = LatencyPredictor(self.cfg.mpc.latency, self.cfg.mpc.dt)
+        self._applied = self._used = self._prepared = None
+        self._filter_predicted = False
+        self.activity = 0.0
 
     def set_reference(self, p_ref_G, yaw_ref_G: float = 0.0) -> None:
         p = np.asarray(p_ref_G, dtype=float)
