@@ -74,6 +74,7 @@ vehicle:  # Physical limits of the UAV and the attitude loop of the setpoint map
   k_att_yaw: 4.0  # yaw attitude error gain [1/s] range [0.0, 100.0]
   platform_rate_ff: true  # add R_A_G omega_G to the body rates: what eq. (1.9) needs to hold a relative attitude
   plan_rate_ff: false  # add the rate of the planned thrust direction (from the MPC's first two inputs); off: it differentiates noise (high_dynamic RMSE 2.44 -> 1.93 cm without it)
+  accel_lag: 0.0  # time constant of the realised thrust acceleration behind the commanded one (the attitude loop, the autopilot's rate loop and the motors); > 0 adds it to the MPC's state (mpc.py); 0: the command acts at once [s] range [0.0, 1.0]
 mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   dt: 0.01  # control period and model step [s] range [0.001, 0.1]
   horizon: 60  # prediction horizon Np [steps] range [2, 400]

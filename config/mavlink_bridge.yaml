@@ -36,3 +36,5 @@ mavlink_bridge:
     command_timeout: 1.0                      # wait for a COMMAND_ACK [s]
     confirm_timeout: 2.5                      # [s] ACCEPTED -> HEARTBEAT showing it
     command_retries: 3                        # resends of a command that times out or is refused
+    # telemetry asked for (MAV_CMD_SET_MESSAGE_INTERVAL) as NAME:HZ; 0 turns a stream off
+    stream_rates: ['ODOMETRY:100', 'EXTENDED_SYS_STATE:5', 'ATTITUDE:0', 'GLOBAL_POSITION_INT:0']

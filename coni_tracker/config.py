@@ -5,6 +5,7 @@ field's doc says why. `config/controller.yaml` mirrors these defaults (a test ke
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from coni_tracker.params import ConfigError, load_yaml, param, replace, section
@@ -19,6 +20,12 @@ VARIANTS = {
 }
 
 V3 = tuple[float, float, float]
+MIN_LAG_STEPS = 4
+"""A nonzero vehicle.accel_lag spans at least this many control periods (the MPC's series
+discretisation is then accurate to 1e-5) ..."""
+MAX_LAG_DECAY = 8.0
+"""... and at least the condensed head of the horizon over this: the condensing multiplies
+inverse stage matrices over the head, which grow as e^(head / lag) (below e^8 = 3000)."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +165,11 @@ class VehicleConfig:
                                            '(from the MPC\'s first two inputs); off: it '
                                            'differentiates noise (high_dynamic RMSE 2.44 -> '
                                            '1.93 cm without it)')
+    accel_lag: float = param(0.0, 0.0, 1.0, 's',
+                             'time constant of the realised thrust acceleration behind the '
+                             'commanded one (the attitude loop, the autopilot\'s rate loop and '
+                             'the motors); > 0 adds it to the MPC\'s state (mpc.py); 0: the '
+                             'command acts at once')
 
     def validate(self):
         if self.thrust_min >= self.thrust_max:
@@ -252,6 +264,16 @@ class ControllerConfig:
     mpc: MpcConfig = section(MpcConfig)
     relative_filter: RelativeFilterConfig = section(RelativeFilterConfig)
     takeoff: TakeoffConfig = section(TakeoffConfig)
+
+    def validate(self):
+        m = self.mpc
+        lag = self.vehicle.accel_lag
+        head = max(m.control_horizon - 1, min(m.horizon, math.ceil(m.preview_time / m.dt)))
+        least = max(MIN_LAG_STEPS, head / MAX_LAG_DECAY) * m.dt
+        if 0.0 < lag < least:
+            raise ValueError(f'vehicle.accel_lag {lag} s: 0 or at least {least:g} s '
+                             f'({MIN_LAG_STEPS} control periods, and the condensed horizon '
+                             f'head of {head} periods / {MAX_LAG_DECAY:g})')
 
     @property
     def use_ukf(self) -> bool:

@@ -40,7 +40,7 @@ class StepReport:
     #                               supervisor's 'idle' and 'spool' (engagement.py), no MPC
     phase: str = 'track'          # the supervisor's phase (engagement.PHASES)
     u_G: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    x_G: np.ndarray | None = None  # [p, v] the MPC started from (filtered; before latency)
+    x_G: np.ndarray | None = None  # the state the MPC started from (filtered; before latency)
     weights: Weights | None = None
     tighten: float = 0.0
     d_G: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -163,7 +163,7 @@ class CgsMpcController:
         weights = self.scheduler.next(est, sigma_d, self.activity)
         omega, alpha = self._horizon_params(est, shift)
         model = platform_model(omega, alpha, est.a_app_G, weights, cfg.scheduling,
-                               cfg.compensation and not static)
+                               cfg.compensation and not static, lag=cfg.vehicle.accel_lag)
         return _Prepared(static, self.p_ref, alpha, weights,
                          self.mpc.prepare(model, self.p_ref, weights))
 
@@ -176,7 +176,7 @@ class CgsMpcController:
         if rs is None or t - rs.t > cfg.mpc.state_timeout:
             hover = np.linalg.norm(self.platform.a_app_G) if self.platform else GRAVITY
             sp = self.mapper.hold(t, hover)
-            self.latency.record(sp)
+            self.latency.record(sp, sp.thrust * E3)
             self._applied = self._used = self._prepared = None
             self._filter_predicted = False
             report.compute_ms = 1e3 * (time.perf_counter() - t0)
@@ -208,16 +208,21 @@ class CgsMpcController:
             g = g + (weights.beta_comp * cfg.scheduling.gamma_eul) * cross(
                 x[:3], est.alpha_G - prep.alpha_G)
         tighten = self._tightening(est) if cfg.use_ukf else 0.0
-        A0, B0 = prep.qp.A[0], prep.qp.B[0]
-        c0 = B0 @ g
-        x_now, R_now = self.latency.predict(x, R_G_A, A0, B0, c0, est.omega_G)
-        sol = self.mpc.finish(prep.qp, x_now, g, tighten)
+        qp = prep.qp
+        if self.mpc.nx == 9:        # a~ = a_thrust + g, realised at the measurement's time
+            acting = self.latency.acting_thrust()
+            x = np.concatenate([x, g + (float(np.linalg.norm(g)) if acting is None
+                                        else acting) * R_G_A[:, 2]])
+        x_now, R_now = self.latency.predict(x, R_G_A, qp.A[0], qp.B[0], qp.B[0] @ g,
+                                            est.omega_G)
+        sol = self.mpc.finish(qp, x_now, g, tighten)
         mapped = self.mapper.map(t, sol.u0, sol.u1, R_now, est.omega_G, self.yaw_ref)
         sp = mapped.setpoint
-        self.latency.record(sp)
-        # the filter carries d as a state: predict with the model's affine term less B0 d;
-        # it stays at the measurement's time, so with the thrust that acted then
-        self._applied = (A0, B0, c0 - B0 @ d, self.latency.acting_thrust() * R_G_A[:, 2])
+        self.latency.record(sp, sol.u0)
+        # the filter carries d as a state: predict with the [p, v] model's affine term less
+        # B d; it stays at the measurement's time, so with the thrust that acted then
+        self._applied = (qp.A_pv, qp.B_pv, qp.B_pv @ (g - d),
+                         self.latency.acting_thrust() * R_G_A[:, 2])
         self._used = est
         report.u_G, report.weights, report.tighten, report.d_G = sol.u0, weights, tighten, d
         report.x_G = x

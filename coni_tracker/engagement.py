@@ -4,14 +4,17 @@ An autopilot flies the companion's setpoints only while it is in its offboard mo
 (`engaged`); before that the vehicle may stand on the ground. PX4 wants a setpoint stream
 before it enters OFFBOARD, so setpoints flow in every phase:
 
-    idle      not engaged: a low, level setpoint without rates (takeoff.idle_thrust). The MPC
-              and its filters do not run: nothing integrates or saturates against a vehicle
-              that does not fly the setpoints.
+    idle      not engaged: on the ground (or not reported), a low setpoint without rates
+              (takeoff.idle_thrust); in the air, a level hover holding the heading (what the
+              vehicle flies if the autopilot engages before we learn of it). The MPC and its
+              filters do not run: nothing integrates or saturates against a vehicle that does
+              not fly the setpoints.
     spool     engaged on the ground (the autopilot reports landed): no roll or pitch rate, the
               yaw turning towards the reference yaw at takeoff.yaw_rate, the thrust ramping from
               idle to hover in takeoff.spool_time and on (up to vehicle.thrust_max) until
-              lift-off: the autopilot reports airborne or the vehicle climbed
-              takeoff.liftoff_height above where it stood.
+              lift-off: the vehicle climbed takeoff.liftoff_height above where it stood (an
+              autopilot's land detector is no lift-off signal here: PX4's reports airborne
+              as soon as the throttle exceeds MPC_MANTHR_MIN + 0.01 in rate control).
     approach  the MPC, started afresh, on a reference that moves along a minimum-jerk path from
               where it took over to the reference (peak speed takeoff.climb_speed), the yaw at
               takeoff.yaw_rate: climb-out after lift-off, or hand-over in the air.
@@ -29,7 +32,7 @@ import numpy as np
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.controller import CgsMpcController, StepReport
-from coni_tracker.frames import GRAVITY, quat_to_rot, yaw_of
+from coni_tracker.frames import E3, GRAVITY, quat_to_rot, yaw_of
 from coni_tracker.types import Setpoint
 
 PHASES = ('idle', 'spool', 'approach', 'track')
@@ -120,7 +123,7 @@ class FlightSupervisor:
         if self.phase == 'spool':
             self._check_liftoff(t)
         if self.phase == 'idle':
-            return self._fixed(t, self.cfg.idle_thrust, 0.0)
+            return self._idle(t)
         if self.phase == 'spool':
             return self._spool(t)
         if self.phase == 'approach':
@@ -146,8 +149,7 @@ class FlightSupervisor:
 
     def _check_liftoff(self, t: float) -> None:
         rs = self.controller.state
-        climbed = rs is not None and float(rs.p_G_A[2]) - self._z0 >= self.cfg.liftoff_height
-        if climbed or self.landed is False:
+        if rs is not None and float(rs.p_G_A[2]) - self._z0 >= self.cfg.liftoff_height:
             self._start_approach(t)
 
     def _start_approach(self, t: float) -> None:
@@ -195,6 +197,18 @@ class FlightSupervisor:
             limit = self.vehicle.rate_max_yaw
             yaw_rate = min(max(self.vehicle.k_att_yaw * error, -limit), limit)
         return self._fixed(t, thrust, yaw_rate)
+
+    def _idle(self, t: float) -> Setpoint:
+        rs = self.controller.state
+        if self.landed is not False or rs is None:
+            return self._fixed(t, self.cfg.idle_thrust, 0.0)
+        R_G_A = quat_to_rot(rs.q_G_A)
+        est = self.controller.platform
+        omega_G = est.omega_G if est is not None else np.zeros(3)
+        hover = GRAVITY * E3
+        sp = self.controller.mapper.map(t, hover, hover, R_G_A, omega_G, yaw_of(R_G_A)).setpoint
+        self.report = StepReport(t=t, mode=self.phase, phase=self.phase)
+        return sp
 
     def _fixed(self, t: float, thrust: float, yaw_rate: float) -> Setpoint:
         """A setpoint outside the MPC: thrust [m/s^2] and a yaw rate, no roll or pitch rate."""

@@ -11,9 +11,11 @@ the new setpoint will meet:
 
 with T_j, omega_A,j the setpoint's thrust and body rates, z_A = R_G_A e3 the thrust axis of
 the predicted attitude and omega_G the platform rate (held over the short interval). The
-body rates are taken as flown (the rate loop's lag is not modelled). The state estimate
-itself stays at the measurement's time: it is predicted with the setpoint that acted then,
-`acting_thrust()`, N steps old.
+body rates are taken as flown. With an acceleration lag in the MPC's model (state
+[p, v, a~], mpc.py) the translation is propagated with the commanded accelerations u_j of the
+setpoints instead, x <- A x + B u_j + c: the model's lag stands for the attitude loop then.
+The state estimate itself stays at the measurement's time: it is predicted with the setpoint
+that acted then, `acting_thrust()`, N steps old.
 """
 from __future__ import annotations
 
@@ -32,34 +34,39 @@ class LatencyPredictor:
         self.n = round(latency / dt)
         """N: latency in whole control periods."""
         self.dt = dt
-        self.sent: deque[Setpoint] = deque(maxlen=self.n + 1)
-        """The setpoints sent, oldest first (before the first one: none)."""
+        self.sent: deque[tuple[Setpoint, np.ndarray]] = deque(maxlen=self.n + 1)
+        """The setpoints sent with the thrust accelerations they command in G, oldest first
+        (before the first one: none)."""
 
-    def record(self, sp: Setpoint) -> None:
-        """Remember a setpoint just sent; before any, pad the history with it."""
+    def record(self, sp: Setpoint, u_G: np.ndarray) -> None:
+        """Remember a setpoint just sent and the thrust acceleration u_G (3) it commands;
+        before any, pad the history with it."""
         if not self.sent:
-            self.sent.extend([sp] * (self.n + 1))
+            self.sent.extend([(sp, u_G)] * (self.n + 1))
         else:
-            self.sent.append(sp)
+            self.sent.append((sp, u_G))
 
-    def acting_thrust(self) -> float:
-        """Thrust of the setpoint acting at the newest measurement's time (N steps old)."""
-        return self.sent[0].thrust
+    def acting_thrust(self) -> float | None:
+        """Thrust of the setpoint acting at the newest measurement's time (N steps old; None
+        before the first one)."""
+        return self.sent[0][0].thrust if self.sent else None
 
     def predict(self, x: np.ndarray, R_G_A: np.ndarray, A: np.ndarray, B: np.ndarray,
                 c: np.ndarray, omega_G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """[p, v] (6) and R_G_A (3x3) after the N setpoints in flight (N = 0: unchanged).
+        """The state ([p, v] (6), or [p, v, a~] (9) with a lag) and R_G_A (3x3) after the N
+        setpoints in flight (N = 0: unchanged).
 
-        A (6x6), B (6x3), c (6): one step of the MPC's discretised model (eq. 3.1, affine
+        A (nx,nx), B (nx,3), c (nx): one step of the MPC's discretised model (eq. 3.1, affine
         term with the disturbance estimate); omega_G [rad/s] in G.
         """
         if self.n == 0 or len(self.sent) <= self.n:
             return x, R_G_A
         x = np.array(x, dtype=float)
         R = np.array(R_G_A, dtype=float)
+        lagged = len(x) == 9
         turn_G = Rotation.from_rotvec(-np.asarray(omega_G, dtype=float) * self.dt).as_matrix()
-        for sp in list(self.sent)[1:]:
-            x = A @ x + B @ (sp.thrust * R[:, 2]) + c
+        for sp, u_G in list(self.sent)[1:]:
+            x = A @ x + B @ (u_G if lagged else sp.thrust * R[:, 2]) + c
             R = turn_G @ R @ Rotation.from_rotvec(np.asarray(sp.rates_A) * self.dt).as_matrix()
         return x, R
 

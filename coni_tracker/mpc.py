@@ -6,6 +6,15 @@ State x = [p_G_A, v_G_A] (6), input u = thrust acceleration in G (3), eq. (3.1):
                                   K_j = -2 beta gk [w_j x],
                                   g = -(g e3 + beta ga (a_app - g e3)) + d_hat
 
+With an acceleration lag tau (`vehicle.accel_lag` > 0: the attitude loop, the autopilot's rate
+loop and the motors between the commanded and the realised thrust acceleration) the state is
+x = [p, v, a~] (9) with a~ = a_thrust + g, the realised thrust acceleration plus the affine
+term, and
+
+    v' = a~ + M_j p + K_j v,      a~' = ((u + g) - a~) / tau        (g is held: a~ lags u + g)
+
+so that in both forms x+ = A_j x + B_j (u + g): the affine term enters with the input.
+
 The terms linear in p and v (centrifugal, Euler, Coriolis; eq. 3.2-3.3) live in the model
 matrices, the apparent acceleration and the disturbance estimate in the affine term g (held
 over the horizon, as the preview holds a_app). The problem is condensed over the Nc distinct
@@ -46,6 +55,13 @@ class Model:
     M: np.ndarray
     K: np.ndarray
     g: np.ndarray
+    lag: float = 0.0
+    """Acceleration lag tau [s]; 0: the commanded acceleration acts at once."""
+
+    @property
+    def nx(self) -> int:
+        """State dimension: [p, v] (6), or [p, v, a~] (9) with a lag."""
+        return 9 if self.lag > 0.0 else 6
 
     def equilibrium_input(self, p_ref: np.ndarray) -> np.ndarray:
         """u_ref_j holding x = [p_ref, 0] at rest in G: u = -(M_j p_ref) - g, shape (n,3)."""
@@ -63,12 +79,14 @@ def affine_term(a_app_G, beta: float, cfg: SchedulingConfig, compensation: bool,
 
 
 def platform_model(omega_G, alpha_G, a_app_G, weights: Weights | None,
-                   cfg: SchedulingConfig, compensation: bool, d_G=None) -> Model:
+                   cfg: SchedulingConfig, compensation: bool, d_G=None,
+                   lag: float = 0.0) -> Model:
     """Eq. (3.1)-(3.3) terms for an omega sequence (n,3), alpha ((n,3), or (3,) for the same
     value at every stage) and a_app (3,).
 
     Without compensation (variants no_comp, mpc_only) the model keeps static gravity only.
-    The gamma of the apparent acceleration scales its deviation from static gravity.
+    The gamma of the apparent acceleration scales its deviation from static gravity. `lag`:
+    the acceleration lag tau [s] (0: none).
     """
     omega_G = np.asarray(omega_G, dtype=float).reshape(-1, 3)
     if np.shape(a_app_G) != (3,):
@@ -79,36 +97,47 @@ def platform_model(omega_G, alpha_G, a_app_G, weights: Weights | None,
     g = affine_term(a_app_G, beta, cfg, compensation, d_G)
     if not compensation:
         zeros = np.zeros((n, 3, 3))
-        return Model(zeros, zeros.copy(), g)
+        return Model(zeros, zeros.copy(), g, lag)
     W = skew(omega_G)
     M = -beta * (cfg.gamma_cent * (W @ W) + cfg.gamma_eul * skew(alpha_G))
     K = (-2.0 * beta * cfg.gamma_cori) * W
-    return Model(M, K, g)
+    return Model(M, K, g, lag)
 
 
 def discretize(model: Model, dt: float):
     """Zero-order-hold discretisation by the matrix-exponential series (to dt^4).
 
-    Returns A (N,6,6), B (N,6,3), c (N,6) with x_{j+1} = A_j x_j + B_j u_j + c_j, and
-    A_inv = exp(-A_c dt) (the same series with -dt, the inverse to the same order). The series
-    error is O((|A_c| dt)^5 / 120): about 1e-10 at |omega| = 2 rad/s, dt = 0.01 s.
+    Returns A (N,nx,nx), B (N,nx,3), c (N,nx) with x_{j+1} = A_j x_j + B_j u_j + c_j, and
+    A_inv = A^-1. The series error is O((|A_c| dt)^5 / 120): about 1e-10 at |omega| = 2
+    rad/s, dt = 0.01 s; with a lag, (dt / tau)^5 / 120 (the config keeps tau >= 4 dt: below
+    1e-5). A_inv is A's exact inverse, not the series of exp(-A_c dt): the condensing chains
+    up to N of them, and the lag mode's e^(N dt / tau) would magnify their mismatch.
     """
-    n = model.M.shape[0]
-    Ac = np.zeros((n, 6, 6))
+    A, S, A_inv = _series(model, dt)
+    B = S[:, :, 6:9] / model.lag if model.lag > 0.0 else S[:, :, 3:6]
+    return A, B, B @ model.g, A_inv
+
+
+def _series(model: Model, dt: float):
+    """exp(A_c dt) (N,nx,nx), its integral S = int_0^dt exp(A_c s) ds and A's inverse.
+
+    A_c is block upper triangular in ([p, v], a~), so the top-left blocks of A and S are those
+    of the [p, v] model alone: A[:, :6, :6] and S[:, :6, 3:6] discretise it with the thrust
+    acceleration as input (what the relative-state filter predicts with)."""
+    n, nx = model.M.shape[0], model.nx
+    Ac = np.zeros((n, nx, nx))
     Ac[:, 0:3, 3:6] = np.eye(3)
     Ac[:, 3:6, 0:3] = model.M
     Ac[:, 3:6, 3:6] = model.K
-    I6 = np.eye(6)
+    if nx == 9:
+        Ac[:, 3:6, 6:9] = np.eye(3)
+        Ac[:, 6:9, 6:9] = np.eye(3) * (-1.0 / model.lag)
+    eye = np.eye(nx)
     A2 = Ac @ Ac
     A3 = A2 @ Ac
-    even = I6 + A2 * (dt ** 2 / 2) + (A3 @ Ac) * (dt ** 4 / 24)
-    odd = Ac * dt + A3 * (dt ** 3 / 6)
-    A, A_inv = even + odd, even - odd
-    u = slice(3, 6)   # B: the input columns of S = I dt + Ac dt^2/2 + A2 dt^3/6 + A3 dt^4/24
-    B = (I6[:, u] * dt + Ac[:, :, u] * (dt ** 2 / 2) + A2[:, :, u] * (dt ** 3 / 6)
-         + A3[:, :, u] * (dt ** 4 / 24))
-    c = B @ model.g
-    return A, B, c, A_inv
+    A = eye + Ac * dt + A2 * (dt ** 2 / 2) + A3 * (dt ** 3 / 6) + (A3 @ Ac) * (dt ** 4 / 24)
+    S = eye * dt + Ac * (dt ** 2 / 2) + A2 * (dt ** 3 / 6) + A3 * (dt ** 4 / 24)
+    return A, S, np.linalg.inv(A)
 
 
 def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
@@ -126,23 +155,26 @@ def _prefix_products(A: np.ndarray, right: bool = False) -> np.ndarray:
 
 
 def _tail_weight(A, B, q, P_term, x_ref, n: int) -> np.ndarray:
-    """Lambda (10,10): the cost sum_{k=1}^{n-1} |x_k - x_ref|^2_W + |x_n - x_ref|^2_P of n
-    steps of x+ = A x + B v with v = u + g held, as the quadratic form z' Lambda z in
-    z = [x_0, v, 1]. With Phi the step on z, x_k - x_ref = E Phi^k z, E = [I, 0, -x_ref].
+    """Lambda (nz,nz), nz = nx + 4: the cost sum_{k=1}^{n-1} |x_k - x_ref|^2_W +
+    |x_n - x_ref|^2_P of n steps of x+ = A x + B v with v = u + g held, as the quadratic form
+    z' Lambda z in z = [x_0, v, 1]. With Phi the step on z, x_k - x_ref = E Phi^k z,
+    E = [I, 0, -x_ref].
 
-    The powers Phi^1..Phi^n sit side by side in one (10, 10n) array, so each doubling step
+    The powers Phi^1..Phi^n sit side by side in one (nz, nz n) array, so each doubling step
     Phi^(k+1..2k) = Phi^k [Phi^1..Phi^k] is one matrix product."""
-    Q = np.zeros((10, 10 * n))
-    Q[:6, :6], Q[:6, 6:9] = A, B
-    Q[6:10, 6:10] = np.eye(4)
+    nx = len(x_ref)
+    nz = nx + 4
+    Q = np.zeros((nz, nz * n))
+    Q[:nx, :nx], Q[:nx, nx:nx + 3] = A, B
+    Q[nx:nz, nx:nz] = np.eye(4)
     k = 1
     while k < n:
         j = min(k, n - k)
-        Q[:, 10 * k:10 * (k + j)] = Q[:, 10 * (k - 1):10 * k] @ Q[:, :10 * j]
+        Q[:, nz * k:nz * (k + j)] = Q[:, nz * (k - 1):nz * k] @ Q[:, :nz * j]
         k *= 2
-    E = Q[:6].reshape(6, n, 10)                  # E[i, k-1]: row i of Phi^k's x part ...
-    E[:, :, 9] -= x_ref[:, None]                 # ... minus x_ref (Phi^k's last row is e_10')
-    stages = E[:, :-1].reshape(-1, 10)           # the W stages' rows, in any order
+    E = Q[:nx].reshape(nx, n, nz)                # E[i, k-1]: row i of Phi^k's x part ...
+    E[:, :, nz - 1] -= x_ref[:, None]            # ... minus x_ref (Phi^k's last row is e_nz')
+    stages = E[:, :-1].reshape(-1, nz)           # the W stages' rows, in any order
     last = E[:, -1]
     return (stages.T * np.repeat(q, n - 1)) @ stages + last.T @ (P_term @ last)
 
@@ -155,19 +187,24 @@ class PreparedQp:
     H_chol: np.ndarray | None
     """Upper Cholesky factor of H (None if the factorisation failed: OSQP decides)."""
     F: np.ndarray
-    """(nu, 10): the linear term's map from [x0 (6), g (3), 1]."""
+    """(nu, nx + 4): the linear term's map from [x0 (nx), g (3), 1]."""
     u_ref_M: np.ndarray
     """(Nc,3): -(M_j p_ref) at the stages of the Nc distinct inputs; the equilibrium input is
     u_ref_M - g."""
     A: np.ndarray
     B: np.ndarray
-    """The model's discretised stages (L,6,6), (L,6,3); the affine part is c_j = B_j g."""
+    """The model's discretised stages (L,nx,nx), (L,nx,3); the affine part is c_j = B_j g."""
+    A_pv: np.ndarray
+    B_pv: np.ndarray
+    """Stage 0 of the [p, v] part alone (6,6), (6,3), with the thrust acceleration as its
+    input: A[0], B[0] without a lag."""
     prepare_ms: float
 
     def linear_term(self, x0, g) -> np.ndarray:
-        """f at initial state x0 (6) and affine term g (3)."""
-        z = np.empty(10)
-        z[:6], z[6:9], z[9] = x0, g, 1.0
+        """f at initial state x0 (nx) and affine term g (3)."""
+        nx = len(x0)
+        z = np.empty(nx + 4)
+        z[:nx], z[nx:nx + 3], z[nx + 3] = x0, g, 1.0
         return self.F @ z
 
 
@@ -186,10 +223,11 @@ class MpcSolution:
 
     @property
     def x_pred(self) -> np.ndarray:
-        """Predicted [p, v] at stages 1..N under the solution, (N,6)."""
+        """Predicted state ([p, v], or [p, v, a~] with a lag) at stages 1..N under the
+        solution, (N,nx)."""
         x, A, B, g, U = self._rollout
         c = B @ g
-        out = np.empty((len(U), 6))
+        out = np.empty((len(U), len(x)))
         for j, u in enumerate(U):
             k = min(j, len(A) - 1)
             x = out[j] = A[k] @ x + B[k] @ u + c[k]
@@ -205,6 +243,9 @@ class LtvMpc:
 
     def __init__(self, cfg: MpcConfig, vehicle: VehicleConfig):
         self.cfg, self.vehicle = cfg, vehicle
+        self.lag = vehicle.accel_lag
+        nx = self.nx = 9 if self.lag > 0.0 else 6
+        nz = nx + 4
         N, Nc = cfg.horizon, cfg.control_horizon
         self.N, self.Nc, self.nu = N, Nc, 3 * Nc
         self.stage_input = np.minimum(np.arange(N), Nc - 1)
@@ -230,11 +271,12 @@ class LtvMpc:
         self._n_px = len(order)
         self._tilt_lo = np.tile([-np.inf, 0.0, -np.inf, 0.0], Nc)
         self._tilt_hi = np.tile([0.0, np.inf, 0.0, np.inf], Nc)
-        self._G_tail = np.zeros((10, self.nu))          # U -> [x_m, u_held + g, 1]
-        self._G_tail[6:9, -3:] = np.eye(3)
-        self._Z0_tail = np.zeros((10, 10))              # [x0, g, 1] -> [x_m, u_held + g, 1]
-        self._Z0_tail[6:10, 6:10] = np.eye(4)
-        self._g_column = (np.arange(self.nu), 6 + np.arange(self.nu) % 3)   # F's g entries
+        self._G_tail = np.zeros((nz, self.nu))          # U -> [x_m, u_held + g, 1]
+        self._G_tail[nx:nx + 3, -3:] = np.eye(3)
+        self._Z0_tail = np.zeros((nz, nz))              # [x0, g, 1] -> [x_m, u_held + g, 1]
+        self._Z0_tail[nx:nz, nx:nz] = np.eye(4)
+        self._g_column = (np.arange(self.nu), nx + np.arange(self.nu) % 3)  # F's g entries
+        self._P_term = np.zeros((nx, nx))               # the terminal weight, over x
         self._stage_of: dict[int, np.ndarray] = {}      # horizon stage -> model stage, per L
         self._u_prev: np.ndarray | None = None
         self.solves = 0
@@ -293,6 +335,7 @@ class LtvMpc:
         f_h = sum_{j>=h} C_j' g_j.
         """
         h, nf = self.Nc - 1, 3 * (self.Nc - 1)
+        nx = self.nx
         WPsi = q[None, :, None] * Psi
         if P_term is not None:
             WPsi[-1] = P_term @ Psi[-1]
@@ -300,9 +343,9 @@ class LtvMpc:
         g = WPsi.transpose(0, 2, 1) @ err                  # (m,6,k)
         T = np.cumsum(M[::-1], axis=0)[::-1]
         e = np.cumsum(g[::-1], axis=0)[::-1]
-        Yt = Y[:h].transpose(0, 2, 1)                      # (h,3,6): Y_k'
+        Yt = Y[:h].transpose(0, 2, 1)                      # (h,3,nx): Y_k'
         H = np.zeros((self.nu, self.nu))
-        Hff = ((Yt @ T[:h]) @ Y[:h].transpose(1, 0, 2).reshape(6, nf)).reshape(nf, nf)
+        Hff = ((Yt @ T[:h]) @ Y[:h].transpose(1, 0, 2).reshape(nx, nf)).reshape(nf, nf)
         H[:nf, :nf] = np.where(self._block_lower, Hff, Hff.T)   # block (k, l): T_max(k,l)
         k = err.shape[2]
         f = np.zeros((self.nu, k))
@@ -355,33 +398,42 @@ class LtvMpc:
         for the model's matrices (model.g is not used: `finish` takes g). The head (the stages
         before both the model and the input hold) is condensed stage by stage; the tail, where
         A, B, u and g are constant, enters as one quadratic form in [x_m, u_held + g, 1]
-        (`_tail_weight`).
+        (`_tail_weight`). With a lag, a~ is not weighted (W and P are zero there; P over
+        [p, v] is the lag-free DARE solution).
         """
         t_start = time.perf_counter()
+        if model.lag != self.lag:
+            raise ValueError(f'model lag {model.lag} s: this MPC was built for {self.lag} s')
         p_ref = np.asarray(p_ref, dtype=float)
-        A_all, B_all, _, A_inv = discretize(model, self.cfg.dt)
+        A_all, S, A_inv = _series(model, self.cfg.dt)
+        B_all = S[:, :, 6:9] / self.lag if self.lag > 0.0 else S[:, :, 3:6]
+        nx, nz = self.nx, self.nx + 4
         L, N, h = len(A_all), self.N, self.Nc - 1
         m = min(N, max(h, L - 1, 1))             # head length; the tail holds stage L-1
         head = np.minimum(np.arange(m), L - 1) if L < m else slice(0, m)
         A, B, A_inv = A_all[head], B_all[head], A_inv[head]
-        x_ref = np.concatenate([p_ref, np.zeros(3)])
+        x_ref = np.zeros(nx)
+        x_ref[:3] = p_ref
         Psi, Y = self.condense(A, B, A_inv)
         # free response x_{j+1} = Psi_j (x0 + sum_{i<=j} Y_i g): err_j = E_j [x0; g; 1]
-        E = np.empty((m, 6, 10))
-        E[:, :, :6] = Psi
-        E[:, :, 6:9] = Psi @ np.cumsum(Y, axis=0)
-        E[:, :, 9] = -x_ref
-        q = np.concatenate([weights.q_pos, weights.q_vel])
-        H, F = self._cost(Psi, Y, E, q, weights.terminal if m == N else None)
+        E = np.empty((m, nx, nz))
+        E[:, :, :nx] = Psi
+        E[:, :, nx:nx + 3] = Psi @ np.cumsum(Y, axis=0)
+        E[:, :, nz - 1] = -x_ref
+        q = np.zeros(nx)
+        q[:3], q[3:6] = weights.q_pos, weights.q_vel
+        P_term = self._P_term
+        P_term[:6, :6] = weights.terminal
+        H, F = self._cost(Psi, Y, E, q, P_term if m == N else None)
         if m < N:
-            Lam = _tail_weight(A_all[-1], B_all[-1], q, weights.terminal, x_ref, N - m)
+            Lam = _tail_weight(A_all[-1], B_all[-1], q, P_term, x_ref, N - m)
             G = self._G_tail.copy()              # [x_m, u_held + g, 1] = G U + Z0 [x0; g; 1]
             nf = 3 * h
-            G[:6, :nf] = Psi[-1] @ Y[:h].transpose(1, 0, 2).reshape(6, nf)
+            G[:nx, :nf] = Psi[-1] @ Y[:h].transpose(1, 0, 2).reshape(nx, nf)
             if m > h:
-                G[:6, nf:] = Psi[-1] @ Y[h:].sum(axis=0)
+                G[:nx, nf:] = Psi[-1] @ Y[h:].sum(axis=0)
             Z0 = self._Z0_tail.copy()
-            Z0[:6, :9] = E[-1, :, :9]
+            Z0[:nx, :nx + 3] = E[-1, :, :nx + 3]
             LamG = Lam @ G
             H += G.T @ LamG
             F += LamG.T @ Z0
@@ -394,16 +446,17 @@ class LtvMpc:
         u_ref_M = -(model.M @ p_ref)[stage_of]
         u_sum = u_ref_M[:self.Nc].copy()                # R's pull to u_ref = u_ref_M - g
         u_sum[-1] = u_ref_M[self.Nc - 1:].sum(axis=0)
-        F[:, 9] -= (u_sum * weights.r).ravel()
+        F[:, nz - 1] -= (u_sum * weights.r).ravel()
         F[self._g_column] += r_held
-        S, info = lapack.dpotrf(H)
-        return PreparedQp(H=H, H_chol=S if info == 0 else None, F=F,
-                          u_ref_M=u_ref_M[:self.Nc],
-                          A=A_all, B=B_all, prepare_ms=1e3 * (time.perf_counter() - t_start))
+        chol, info = lapack.dpotrf(H)
+        return PreparedQp(H=H, H_chol=chol if info == 0 else None, F=F,
+                          u_ref_M=u_ref_M[:self.Nc], A=A_all, B=B_all,
+                          A_pv=A_all[0, :6, :6], B_pv=S[0, :6, 3:6],
+                          prepare_ms=1e3 * (time.perf_counter() - t_start))
 
     def finish(self, prep: PreparedQp, x0, g, tighten: float = 0.0) -> MpcSolution:
-        """The feedback part of a step: from relative state x0 = [p, v] with affine term g
-        (3,) towards [p_ref, 0], on a `prepare`d QP."""
+        """The feedback part of a step: from relative state x0 ([p, v], or [p, v, a~] with a
+        lag) with affine term g (3,) towards [p_ref, 0], on a `prepare`d QP."""
         t_start = time.perf_counter()
         f = prep.linear_term(x0, g)
         u_ref = prep.u_ref_M - g

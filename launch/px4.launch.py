@@ -27,7 +27,7 @@ def generate_launch_description():
         Node(package='coni_tracker', executable='ukf_node', name='ukf',
              parameters=[params], output='screen'),
         Node(package='coni_tracker', executable='mpc_node', name='mpc',
-             parameters=[params], output='screen'),
+             parameters=[params, {'engagement': 'autopilot'}], output='screen'),
         Node(package='coni_tracker', executable='mavlink_bridge_node', name='mavlink_bridge',
              parameters=[bridge_params], output='screen'),
     ])

@@ -34,10 +34,12 @@ UAV link (`uav_link`):
            the UAV's world state comes from /uav/mavlink/odom (nav_msgs/Odometry: pose in the
            autopilot's local frame = the simulation's world W, ENU; twist in the body frame
            FLU, REP-105, as `world_odom` writes it), e.g. PX4 SITL or a real UAV through the
-           MAVLink bridge. Each relative-state sample (eqs. 1.1-1.2) uses the latest odometry
-           (held, not extrapolated); /sim/uav/odom republishes it. Real time only; the graph is
-           ready once odometry has arrived. The simulator's own UAV is still integrated but
-           not used.
+           MAVLink bridge. Each odometry message gives one relative-state sample (eqs.
+           1.1-1.2) at its own stamp (the autopilot's sample time, mapped to this clock by
+           the bridge), with the UGV truth of that time: the relative state is as old as the
+           odometry, and the controller sees that age; /sim/uav/odom republishes it. Real time
+           only; the graph is ready once odometry has arrived. The simulator's own UAV is
+           still integrated but not used.
 """
 from __future__ import annotations
 
@@ -186,7 +188,7 @@ class SimNode(DiagnosedNode):
         self.sim = Simulator(self.scenario)
         self.endpoint = self._make_endpoint(mav) if self.uav_link == 'mavlink' else None
         self.uav_external = None   # external: (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A)
-        self.uav_odoms = self.relative_missing = 0
+        self.uav_odoms = 0
         self._uav_odom_wall = 0.0
         n = self.scenario.noise
         self._imu_var = ((n.scale * n.gyro) ** 2, (n.scale * n.accel) ** 2)
@@ -381,17 +383,19 @@ class SimNode(DiagnosedNode):
             self.get_logger().warning('dropped non-finite UAV odometry',
                                       throttle_duration_sec=5.0)
             return
+        fresh = self.uav_external is None or t > self.uav_external[0]
         self.uav_external = (t, p, v, R, omega, rot_to_quat(R))
         self.uav_odoms += 1
         self._uav_odom_wall = time.monotonic()
+        if fresh and self.state == 'running' and 0.0 <= t <= self.scenario.duration:
+            rs = self._external_relative()
+            self.pub_rel.publish(relative_state_to_odom(rs, self.frames['ugv'],
+                                                        self.frames['uav'], *self._rel_sigma))
 
-    def _external_relative(self, t: float) -> RelativeState | None:
-        """external: the relative-state sample at t from the latest UAV odometry (eqs.
-        1.1-1.2) and the UGV truth at t, with the scenario's noise."""
-        if self.uav_external is None:
-            self.relative_missing += 1
-            return None
-        _, p_W_A, v_W_A, R_W_A, _, _ = self.uav_external
+    def _external_relative(self) -> RelativeState:
+        """external: the relative-state sample of the latest UAV odometry (eqs. 1.1-1.2) with
+        the UGV truth at its stamp, with the scenario's noise."""
+        t, p_W_A, v_W_A, R_W_A, _, _ = self.uav_external
         g = self.sim.ugv.state(t)
         p, v, R_G_A = relative_from_world(g.p_W_G, g.v_W_G, g.R_W_G, g.omega_G, p_W_A, v_W_A,
                                           R_W_A)
@@ -447,9 +451,7 @@ class SimNode(DiagnosedNode):
             if isinstance(m, ImuSample):
                 self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
                 continue
-            if self.uav_link == 'external':
-                m = self._external_relative(m.t)
-            if m is not None:
+            if self.uav_link != 'external':       # external: one per odometry message
                 self.pub_rel.publish(relative_state_to_odom(m, ugv, uav, *self._rel_sigma))
         if t + _EPS >= self._next_truth / self.truth_rate and self._truth_wanted():
             self._publish_truth()
@@ -498,8 +500,7 @@ class SimNode(DiagnosedNode):
         if self.uav_link == 'external':
             age = time.monotonic() - self._uav_odom_wall if self.uav_odoms else float('inf')
             values.update({'uav odometry received': self.uav_odoms,
-                           'uav odometry age [s]': age,
-                           'relative samples without odometry': self.relative_missing})
+                           'uav odometry age [s]': age})
             stale = self.state == 'running' and age > 0.5
         if self.endpoint is not None:
             values.update({f'px4 {k}': v for k, v in self.endpoint.status().items()})

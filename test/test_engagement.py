@@ -44,7 +44,7 @@ def fly(engage_at, duration, start=(0.4, -0.3, 0.0), yaw0=math.pi / 2, landed_re
                                            STATIC.P))
         now_engaged = engage_at <= t and (disengage_at is None or t < disengage_at)
         if now_engaged != engaged or k % 20 == 0:      # the bridge's state, as it changes
-            landed = None if not landed_report else bool(p[2] < 0.3)
+            landed = None if not landed_report else bool(p[2] < 0.01 and t < engage_at + 0.2)
             sup.set_autopilot(now_engaged, landed)
             engaged = now_engaged
         sp = sup.step(t)
@@ -127,5 +127,26 @@ def test_leaving_offboard_returns_to_idle_and_restarts_afresh():
     s, sup = fly(engage_at=1.0, duration=12.0, disengage_at=9.0)
     after = s['t'] >= 9.0 + DT
     assert set(s['phase'][after]) == {'idle'}
-    assert np.all(s['rates'][after] == 0.0)
+    # in the air: a level hover (what the autopilot would fly if it engaged again)
+    np.testing.assert_allclose(s['thrust'][after], GRAVITY, rtol=1e-3)
+    assert np.max(np.abs(s['rates'][after])) < 0.05
     assert not sup.controller.filter.initialized
+
+
+def test_idle_in_the_air_is_a_level_hover():
+    """Not engaged, but airborne (a pilot's hold mode): should the autopilot switch to
+    OFFBOARD before we learn of it, it flies a level hover, not a drop."""
+    cfg = ControllerConfig()
+    ctrl = CgsMpcController(cfg, P_REF, 0.0)
+    sup = FlightSupervisor(ctrl, require_engagement=True)
+    tilted = rot_to_quat(rpy_to_rot(0.2, -0.1, 1.0))
+    ctrl.set_relative_state(RelativeState(0.0, np.array([0.3, 0.0, 1.2]), np.zeros(3), tilted))
+    sup.set_autopilot(False, landed=False)
+    sp = sup.step(0.0)
+    assert sup.phase == 'idle'
+    assert sp.thrust == pytest.approx(GRAVITY * quat_to_rot(tilted)[2, 2], rel=1e-6)
+    assert sp.rates_A[0] < 0.0 and sp.rates_A[1] > 0.0     # levelling: roll back, pitch up
+    assert abs(sp.rates_A[2]) < 0.1                         # the heading held (tilt coupling)
+    sup.set_autopilot(False, landed=True)
+    sp = sup.step(0.01)
+    assert sp.thrust == cfg.takeoff.idle_thrust and not np.any(sp.rates_A)

@@ -3,7 +3,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from coni_tracker.config import ControllerConfig
-from coni_tracker.frames import GRAVITY
+from coni_tracker.frames import E3, GRAVITY
 from coni_tracker.latency import LatencyPredictor
 from coni_tracker.mpc import discretize, platform_model
 from coni_tracker.types import Setpoint
@@ -21,8 +21,8 @@ def _step_model(omega_G):
 
 def test_zero_latency_changes_nothing_and_keeps_only_the_newest_setpoint():
     lp = LatencyPredictor(0.0, DT)
-    lp.record(Setpoint(0.0, 9.0, np.ones(3)))
-    lp.record(Setpoint(0.01, 11.0, np.zeros(3)))
+    lp.record(Setpoint(0.0, 9.0, np.ones(3)), 9.0 * E3)
+    lp.record(Setpoint(0.01, 11.0, np.zeros(3)), 11.0 * E3)
     x, R = np.arange(6.0), Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix()
     x2, R2 = lp.predict(x, R, *_step_model(np.zeros(3)), np.zeros(3))
     assert x2 is x and R2 is R and lp.acting_thrust() == 11.0
@@ -35,8 +35,8 @@ def test_body_rate_that_follows_the_platform_holds_the_relative_attitude():
     follow = LatencyPredictor(0.04, DT)
     still = LatencyPredictor(0.04, DT)
     for k in range(5):
-        follow.record(Setpoint(k * DT, 9.81, R0.T @ omega_G))
-        still.record(Setpoint(k * DT, 9.81, np.zeros(3)))
+        follow.record(Setpoint(k * DT, 9.81, R0.T @ omega_G), 9.81 * E3)
+        still.record(Setpoint(k * DT, 9.81, np.zeros(3)), 9.81 * E3)
     assert follow.n == 4 and follow.acting_thrust() == 9.81
     model = _step_model(omega_G)
     _, R_f = follow.predict(np.zeros(6), R0, *model, omega_G)
@@ -50,7 +50,7 @@ def test_translation_is_the_model_driven_by_the_thrust_along_the_predicted_axis(
     """Level hover thrust at rest in a still G keeps [p, v]; 2 m/s^2 extra lifts by a t^2 / 2."""
     lp = LatencyPredictor(0.03, DT)
     for _ in range(4):
-        lp.record(Setpoint(0.0, GRAVITY + 2.0, np.zeros(3)))
+        lp.record(Setpoint(0.0, GRAVITY + 2.0, np.zeros(3)), (GRAVITY + 2.0) * E3)
     x0 = np.array([0.0, 0.0, 1.5, 0.0, 0.0, 0.0])
     x, _ = lp.predict(x0, np.eye(3), *_step_model(np.zeros(3)), np.zeros(3))
     t = 3 * DT

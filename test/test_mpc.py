@@ -40,6 +40,48 @@ def test_discretisation_matches_matrix_exponential():
     np.testing.assert_allclose(A_inv[0] @ A[0], np.eye(6), atol=1e-9)
 
 
+def test_discretisation_with_an_acceleration_lag_matches_matrix_exponential():
+    """x = [p, v, a~]: v' = a~ + M p + K v, a~' = (u + g - a~) / tau (mpc.py)."""
+    omega, alpha, a_app, tau = [0.3, -0.5, 2.0], [0.4, 0.1, -1.5], [1.0, -0.5, 10.0], 0.15
+    model = platform_model(_tile(omega), _tile(alpha), a_app, None, CFG.scheduling, True,
+                           lag=tau)
+    A, B, c, A_inv = discretize(model, 0.01)
+    Ac = np.zeros((13, 13))  # [x (9), u (3), 1] augmented
+    Ac[0:3, 3:6] = np.eye(3)
+    Ac[3:6, 0:3], Ac[3:6, 3:6], Ac[3:6, 6:9] = model.M[0], model.K[0], np.eye(3)
+    Ac[6:9, 6:9], Ac[6:9, 9:12], Ac[6:9, 12] = -np.eye(3) / tau, np.eye(3) / tau, model.g / tau
+    E = expm(Ac * 0.01)
+    np.testing.assert_allclose(A[0], E[:9, :9], rtol=1e-5, atol=1e-9)    # (dt / tau)^5 / 120
+    np.testing.assert_allclose(B[0], E[:9, 9:12], rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(c[0], E[:9, 12], rtol=1e-5, atol=1e-8)    # [m, m/s, m/s^2]
+    np.testing.assert_allclose(A_inv[0] @ A[0], np.eye(9), atol=1e-12)
+
+
+def test_closed_loop_on_a_lagged_plant_needs_the_lag_in_the_model():
+    """A plant whose thrust acceleration lags the command by 0.2 s: the MPC that models the
+    lag settles without overshoot; the one that does not rings."""
+    tau, p_ref = 0.2, np.array([1.0, 0.0, 1.5])
+    cfg_lag = replace(CFG, **{'vehicle.accel_lag': tau})
+    plant = platform_model(_tile([0, 0, 0]), _tile([0, 0, 0]), [0, 0, GRAVITY], None,
+                           CFG.scheduling, True, lag=tau)
+    A, B, c, _ = discretize(plant, CFG.mpc.dt)
+    out = {}
+    for name, cfg in (('modelled', cfg_lag), ('ignored', CFG)):
+        mpc = LtvMpc(cfg.mpc, cfg.vehicle)
+        ctrl = platform_model(_tile([0, 0, 0]), _tile([0, 0, 0]), [0, 0, GRAVITY], None,
+                              cfg.scheduling, True, lag=cfg.vehicle.accel_lag)
+        x = np.array([0.0, 0.0, 1.5, 0, 0, 0, 0, 0, 0])        # a~ = 0: hovering
+        xs = []
+        for _ in range(400):
+            sol = mpc.solve(x if ctrl.nx == 9 else x[:6], p_ref, ctrl, _weights(cfg))
+            x = A[0] @ x + B[0] @ sol.u0 + c[0]
+            xs.append(x[0])
+        out[name] = np.array(xs)
+    assert abs(out['modelled'][-1] - 1.0) < 1e-3
+    assert out['modelled'].max() < 1.02                       # no overshoot
+    assert out['ignored'].max() > 1.1                         # rings past the reference
+
+
 def test_model_holds_the_fictitious_terms_with_their_signs():
     """Coriolis in K, centrifugal and Euler in M, apparent acceleration in g (eq. 3.1)."""
     w = np.array([0.0, 0.0, 2.0])
@@ -162,8 +204,8 @@ def test_direct_solve_is_the_qp_optimum_and_osqp_takes_over_when_a_constraint_bi
 def _brute_force_qp(mpc, x0, p_ref, model, weights):
     """H, f of J(U) by rolling the model out for U = 0 and for each unit input."""
     A, B, c, _ = discretize(model, mpc.cfg.dt)
-    n, L = mpc.N, len(A)
-    x_ref = np.concatenate([p_ref, np.zeros(3)])
+    n, L, nx = mpc.N, len(A), model.nx
+    x_ref = np.concatenate([p_ref, np.zeros(nx - 3)])
     u_ref = model.equilibrium_input(p_ref)
 
     def rollout(U):
@@ -177,7 +219,10 @@ def _brute_force_qp(mpc, x0, p_ref, model, weights):
     free = rollout(np.zeros((mpc.Nc, 3)))
     Gam = np.stack([rollout(np.eye(mpc.nu)[i].reshape(mpc.Nc, 3)) - free
                     for i in range(mpc.nu)], axis=-1)       # (n, 6, nu): x_j = free_j + Gam_j U
-    W = [np.diag(np.concatenate([weights.q_pos, weights.q_vel]))] * (n - 1) + [weights.terminal]
+    W = np.diag(np.concatenate([weights.q_pos, weights.q_vel, np.zeros(nx - 6)]))
+    P = np.zeros((nx, nx))                  # the terminal weight over [p, v]; a~ unweighted
+    P[:6, :6] = weights.terminal
+    W = [W] * (n - 1) + [P]
     H = sum(G.T @ Wj @ G for G, Wj in zip(Gam, W, strict=True))
     f = sum(G.T @ Wj @ (x - x_ref) for G, Wj, x in zip(Gam, W, free, strict=True))
     R = np.diag(weights.r)
@@ -189,29 +234,35 @@ def _brute_force_qp(mpc, x0, p_ref, model, weights):
     return H, f
 
 
-@pytest.mark.parametrize('stages, horizons', [(1, (60, 25)), (21, (60, 25)), (40, (60, 25)),
-                                              (60, (60, 25)), (21, (60, 60)), (5, (30, 1)),
-                                              (70, (60, 25)), (8, (5, 5))])
-def test_condensed_cost_equals_the_rolled_out_objective(stages, horizons):
+@pytest.mark.parametrize('stages, horizons, lag', [
+    (1, (60, 25), 0.0), (21, (60, 25), 0.0), (40, (60, 25), 0.0), (60, (60, 25), 0.0),
+    (21, (60, 60), 0.0), (5, (30, 1), 0.0), (70, (60, 25), 0.0), (8, (5, 5), 0.0),
+    (1, (60, 25), 0.2), (21, (60, 25), 0.05), (70, (60, 25), 0.1), (5, (30, 1), 0.2)])
+def test_condensed_cost_equals_the_rolled_out_objective(stages, horizons, lag):
     """`LtvMpc.prepare` (head condensed stage by stage, tail as one quadratic form; the linear
     term as a map from [x0, g, 1]) against the objective built by brute-force rollouts, for
-    models with 1 to more than N stages and control horizons 1, 25 and N, and two initial
-    states and affine terms on one prepared QP."""
-    cfg = replace(CFG, **{'mpc.horizon': horizons[0], 'mpc.control_horizon': horizons[1]})
+    models with 1 to more than N stages and control horizons 1, 25 and N, without and with an
+    acceleration lag (state [p, v, a~]), and two initial states and affine terms on one
+    prepared QP."""
+    cfg = replace(CFG, **{'mpc.horizon': horizons[0], 'mpc.control_horizon': horizons[1],
+                          'vehicle.accel_lag': lag})
     tau = np.arange(stages)[:, None] * 0.01
     omega = np.array([0.3, -0.4, 1.5]) + tau * np.array([0.5, 0.2, -2.0])
     mpc = LtvMpc(cfg.mpc, cfg.vehicle)
     p_ref, w = np.array([1.0, 0.0, 1.5]), _weights(cfg)
     prep = None
-    for x0, a_app in (([0.9, 0.1, 1.3, 0.2, -0.1, 0.05], [0.8, -0.3, GRAVITY + 0.4]),
-                      ([-0.4, 0.7, 2.1, -0.3, 0.4, 0.0], [-2.5, 1.0, GRAVITY - 1.5])):
+    for x0, a_app in (([0.9, 0.1, 1.3, 0.2, -0.1, 0.05, 0.3, -0.2, 0.1],
+                       [0.8, -0.3, GRAVITY + 0.4]),
+                      ([-0.4, 0.7, 2.1, -0.3, 0.4, 0.0, -1.0, 0.5, 0.4],
+                       [-2.5, 1.0, GRAVITY - 1.5])):
         model = platform_model(omega, np.tile([0.5, 0.2, -2.0], (stages, 1)), a_app, None,
-                               cfg.scheduling, True)
+                               cfg.scheduling, True, lag=lag)
+        x0 = x0[:model.nx]
         prep = prep or mpc.prepare(model, p_ref, w)        # g does not enter `prepare`
         H, f = prep.H, prep.linear_term(np.array(x0), model.g)
         H_ref, f_ref = _brute_force_qp(mpc, x0, p_ref, model, w)
         scale = np.abs(H_ref).max()
         np.testing.assert_allclose(H, H_ref, rtol=1e-8, atol=1e-9 * scale)
         np.testing.assert_allclose(f, f_ref, rtol=1e-8, atol=1e-9 * np.abs(f_ref).max())
-        np.testing.assert_allclose(prep.H_chol.T @ prep.H_chol, H, rtol=1e-10,
+        np.testing.assert_allclose(prep.H_chol.T @ prep.H_chol, H, rtol=2e-9,
                                    atol=1e-12 * scale)

@@ -18,12 +18,15 @@ KEY = bytes(range(32))
 
 
 class Rig:
-    """Bridge + autopilot on a free port; `now` is a fake clock advanced by `step`."""
+    """Bridge + autopilot on a free port; `now` is a fake clock advanced by `step`. The
+    bridge asks for no telemetry unless `stream_rates` says so (the scripted autopilot answers
+    only the commands a test expects)."""
 
     def __init__(self, key_bridge=None, key_ap=None, ap_system=1, **cfg):
         port = free_port()
         self.logs: list[tuple[str, str]] = []
-        self.bridge = Px4Bridge(load(BridgeConfig, {'url': f'udpin:127.0.0.1:{port}', **cfg}),
+        cfg = {'url': f'udpin:127.0.0.1:{port}', 'stream_rates': [], **cfg}
+        self.bridge = Px4Bridge(load(BridgeConfig, cfg),
                                 log=lambda lvl, txt: self.logs.append((lvl, txt)),
                                 signing_key=key_bridge)
         self.ap = Autopilot(port, ap_system, key_ap)
@@ -307,3 +310,119 @@ def test_a_flapping_stream_does_not_flood_the_log(rig_factory):
     assert rig.bridge.stats.watchdog_trips == 6
     lines = [txt for _, txt in rig.logs if 'setpoint' in txt]
     assert len(lines) == 1 and 'stopped forwarding' in lines[0]
+
+
+def test_odometry_sample_time_frames_and_landed_state(rig_factory):
+    rig = rig_factory()
+    rig.connect()
+    b = rig.bridge
+    assert b.vehicle.landed is None and not b.engaged
+    q_ENU_FLU = rot_to_quat(rpy_to_rot(0.0, 0.0, 0.3))
+    q = attitude_flu_enu_to_frd_ned(q_ENU_FLU)
+    R_NED_FRD = mav_rot(q)
+    v_body = np.array([1.0, -0.5, 0.2])
+    # the autopilot's clock runs 100 s ahead of ours; the second sample arrives 30 ms late
+    for k, late in ((0, 0.0), (1, 0.03)):
+        t_ap = 100.5 + 0.01 * k
+        rig.now = t_ap - 100.0 - 0.01 + late       # spin adds 0.01
+        rig.ap.conn.mav.odometry_send(round(t_ap * 1e6), mavlink.MAV_FRAME_LOCAL_NED,
+                                      mavlink.MAV_FRAME_BODY_FRD, 1.0, 2.0, -3.0, q,
+                                      *v_body, 0.1, 0.2, 0.3, [float('nan')] * 21,
+                                      [float('nan')] * 21, 0, mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT,
+                                      100)
+        rig.spin()
+        v = b.vehicle
+        assert v.odometry and v.positions == k + 1
+        assert v.position_t == pytest.approx(t_ap - 100.0, abs=2e-3)   # its sample time
+    assert rig.now - v.position_t == pytest.approx(0.03, abs=2e-3)      # the measured age
+    np.testing.assert_allclose(v.p_NED, [1.0, 2.0, -3.0])
+    np.testing.assert_allclose(v.v_NED, R_NED_FRD @ v_body, atol=1e-6)   # body -> NED
+    np.testing.assert_allclose(v.rates_FRD, [0.1, 0.2, 0.3], atol=1e-6)
+    # once ODOMETRY arrives, LOCAL_POSITION_NED no longer moves the state
+    rig.ap.conn.mav.local_position_ned_send(600, 9.0, 9.0, 9.0, 0.0, 0.0, 0.0)
+    rig.spin()
+    np.testing.assert_allclose(v.p_NED, [1.0, 2.0, -3.0])
+    rig.ap.conn.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED,
+                                            mavlink.MAV_LANDED_STATE_ON_GROUND)
+    rig.spin()
+    assert v.landed is True
+    rig.ap.conn.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED,
+                                            mavlink.MAV_LANDED_STATE_IN_AIR)
+    rig.spin()
+    assert v.landed is False
+    rig.ap.custom_mode, rig.ap.armed = OFFBOARD, True
+    rig.ap.heartbeat()
+    rig.spin()
+    assert b.engaged
+
+
+def mav_rot(q):
+    from coni_tracker.frames import quat_to_rot
+    return quat_to_rot(q)
+
+
+def test_telemetry_is_requested_until_it_arrives_at_the_rate_asked(rig_factory):
+    rig = rig_factory(stream_rates=['ODOMETRY:50', 'ATTITUDE:0'])
+    rig.connect()
+    sent = [m for m in rig.ap.read('COMMAND_LONG')
+            if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+    assert sorted((int(m.param1), m.param2) for m in sent) == [
+        (mavlink.MAVLINK_MSG_ID_ATTITUDE, -1.0), (mavlink.MAVLINK_MSG_ID_ODOMETRY, 20000.0)]
+
+    def serve(r):                                # ODOMETRY at 50 Hz, nothing else
+        if round(r.now * 100) % 2 == 0:
+            r.ap.conn.mav.odometry_send(round(r.now * 1e6), mavlink.MAV_FRAME_LOCAL_NED,
+                                        mavlink.MAV_FRAME_LOCAL_NED, 0, 0, 0, [1, 0, 0, 0],
+                                        0, 0, 0, 0, 0, 0, [float('nan')] * 21,
+                                        [float('nan')] * 21, 0, 0, 100)
+    rig.stream(6.0, on_tick=serve)
+    assert rig.bridge.stream_rates['ODOMETRY'] == pytest.approx(50.0, rel=0.15)
+    # served since the first check: asked once at link-up and never again
+    again = [m for m in rig.ap.read('COMMAND_LONG')
+             if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+    assert rig.bridge.stats.stream_requests == 2 and not again
+
+
+def test_an_unserved_stream_is_asked_a_bounded_number_of_times(rig_factory):
+    from coni_tracker.px4.bridge import STREAM_ATTEMPTS, STREAM_CHECK_PERIOD
+    rig = rig_factory(stream_rates=['ODOMETRY:100'])
+    rig.connect()
+    rig.stream((STREAM_ATTEMPTS + 4) * STREAM_CHECK_PERIOD)
+    assert rig.bridge.stats.stream_requests == STREAM_ATTEMPTS
+    warnings = [text for lvl, text in rig.logs if 'ODOMETRY' in text and lvl == 'warn']
+    assert len(warnings) == 1                            # said once, not at every check
+
+
+def test_stream_rates_are_checked():
+    for bad in (['ODOMETRY'], ['ODOMETRY:fast'], ['ODOMETRY:-1'], ['NO_SUCH_MESSAGE:10']):
+        with pytest.raises(ConfigError, match='stream_rates'):
+            load(BridgeConfig, {'stream_rates': bad})
+
+
+def test_an_accepted_engagement_counts_before_the_heartbeat_shows_it(rig_factory):
+    """PX4 flies the setpoints from the moment it accepts OFFBOARD (armed) or the arming
+    (in OFFBOARD); its HEARTBEAT shows it up to a second later."""
+    rig = rig_factory(auto_offboard=True, auto_arm=True)
+    rig.connect()
+    states = []
+
+    def on_tick(r):
+        for m in r.ap.read('COMMAND_LONG'):
+            r.ap.ack(m.command, mavlink.MAV_RESULT_ACCEPTED)   # no heartbeat until later
+        states.append(r.bridge.engaged)
+    rig.ap.armed = True                                        # airborne in a hold mode
+    rig.ap.heartbeat()
+    rig.stream(1.6, on_tick=on_tick)
+    assert rig.bridge.vehicle.mode == 'AUTO.LOITER'            # the heartbeat has not told
+    assert rig.bridge.engaged and states[-1] and not states[0]
+    rig.bridge.pending = None                                  # (as if confirmed)
+    rig.ap.custom_mode = OFFBOARD
+    rig.ap.heartbeat()
+    rig.spin()
+    assert rig.bridge.engaged
+    assert rig.bridge.command(rig.now, 'hold') == ''
+    rig.spin()
+    rig.ap.read()
+    rig.ap.ack(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_ACCEPTED)
+    rig.spin()
+    assert not rig.bridge.engaged                              # released on the ACK

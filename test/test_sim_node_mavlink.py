@@ -211,7 +211,7 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
     """UGV at rest heading north (yaw 90 deg) at the origin; UAV at (1, 2, 1.5) level heading
     east, flying east at 0.5 m/s: in G it is at (2, -1, 1.5), moving at (0, -0.5, 0), yawed
     -90 deg."""
-    from coni_tracker.nodes.conversions import relative_state_from_odom, world_odom
+    from coni_tracker.nodes.conversions import relative_state_from_odom, sec_to_stamp, world_odom
     path = tmp_path / 'external.yaml'
     path.write_text(EXTERNAL_SCENARIO)
     rel, truth = [], []
@@ -230,7 +230,14 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
         odom = world_odom(0.0, [1.0, 2.0, 1.5], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
                           [0.0, 0.0, 0.0], 'world', 'uav')
         publishing = [False]
-        fake.create_timer(0.01, lambda: publishing[0] and pub.publish(odom))
+        sent = []
+
+        def publish():                    # stamped with the sample time, as the bridge does
+            if publishing[0]:
+                odom.header.stamp = sec_to_stamp(sim.sim.t)
+                sent.append(sim.sim.t)
+                pub.publish(odom)
+        fake.create_timer(0.01, publish)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(sim)
         executor.add_node(fake)
@@ -244,10 +251,14 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
         sim.destroy_node()
         fake.destroy_node()
     assert len(rel) >= 90              # 100 Hz for 1 s (best effort, read by a deep queue)
+    # one sample per odometry message, at its stamp (the UGV truth of that time)
+    stamps = [relative_state_from_odom(m).t for m in rel]
+    assert stamps == sorted(set(stamps))
+    assert all(min(abs(t - u) for u in sent) < 1e-6 for t in stamps)
     rs = relative_state_from_odom(rel[-1])
     assert rs.p_G_A == pytest.approx([2.0, -1.0, 1.5], abs=1e-6)
     assert rs.v_G_A == pytest.approx([0.0, -0.5, 0.0], abs=1e-6)
     s = np.sqrt(0.5)
     assert rs.q_G_A == pytest.approx([s, 0.0, 0.0, -s], abs=1e-6)
     assert truth and truth[-1].pose.pose.position.x == pytest.approx(1.0)
-    assert diag['uav odometry received'] > 10 and diag['relative samples without odometry'] == 0
+    assert diag['uav odometry received'] > 10

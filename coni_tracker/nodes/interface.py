@@ -36,6 +36,8 @@ MAVLINK_NS = '/uav/mavlink'                            # the MAVLink bridge's to
 MAVLINK_ODOM = '/uav/mavlink/odom'                     # nav_msgs/Odometry, autopilot state ENU
 MAVLINK_MODE = '/uav/mavlink/mode'                     # std_msgs/String, latched PX4 mode
 MAVLINK_ARMED = '/uav/mavlink/armed'                   # std_msgs/Bool, latched
+MAVLINK_ENGAGED = '/uav/mavlink/engaged'               # std_msgs/Bool, latched: OFFBOARD + armed
+MAVLINK_LANDED = '/uav/mavlink/landed'                 # std_msgs/Bool, latched (land detector)
 CLOCK = '/clock'                                       # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'                           # diagnostic_msgs/DiagnosticArray ~1 Hz
 

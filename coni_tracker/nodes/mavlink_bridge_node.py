@@ -5,11 +5,15 @@ collective thrust [m/s^2] in twist.linear.z) and forwards each valid setpoint at
 SET_ATTITUDE_TARGET (`coni_tracker.px4.bridge`). Publishes:
   /uav/mavlink/odom    nav_msgs/Odometry: pose in the autopilot's local frame as ENU
                        (`world_frame`), twist in the body frame FLU (`body_frame`), at most one
-                       per 10 ms poll: the newest LOCAL_POSITION_NED with the latest
-                       ATTITUDE_QUATERNION (none before the first one); stamped on
-                       arrival (node clock: the autopilot's clock is not synchronised)
+                       per poll: the newest ODOMETRY (or LOCAL_POSITION_NED with the latest
+                       ATTITUDE_QUATERNION), stamped with its sample time on the node clock
+                       (the autopilot's stamp mapped by `AutopilotClock`)
   /uav/mavlink/mode    std_msgs/String, latched: PX4 mode ('OFFBOARD', 'AUTO.LOITER', ...)
   /uav/mavlink/armed   std_msgs/Bool, latched
+  /uav/mavlink/engaged std_msgs/Bool, latched: the autopilot flies our setpoints (OFFBOARD and
+                       armed); what mpc_node's `engagement: autopilot` waits for
+  /uav/mavlink/landed  std_msgs/Bool, latched: the autopilot's land detector
+                       (EXTENDED_SYS_STATE); not published before it reports
   /diagnostics         link state, message counts, forwarded / invalid setpoints, latency
 Services (std_srvs/Trigger; success = the command was sent, the log shows its ACK):
   /uav/mavlink/{offboard,arm,disarm,land,hold}
@@ -48,8 +52,9 @@ from coni_tracker.px4.config import BridgeConfig
 from coni_tracker.px4.mav import load_signing_key
 from coni_tracker.px4.thrust import ThrustModel
 
-POLL_PERIOD = 0.01
-"""Wall-clock period of reading the link and running the bridge's periodic logic [s]."""
+POLL_PERIOD = 0.005
+"""Wall-clock period of reading the link and running the bridge's periodic logic [s]: it adds
+up to this much to the age of the odometry."""
 RUNTIME_SETTABLE = ('hover_throttle',)
 COMMANDS = ('offboard', 'arm', 'disarm', 'land', 'hold')
 
@@ -96,6 +101,10 @@ class MavlinkBridgeNode(DiagnosedNode):
                                               interface.LATCHED_QOS)
         self.pub_armed = self.create_publisher(Bool, interface.MAVLINK_ARMED,
                                                interface.LATCHED_QOS)
+        self.pub_engaged = self.create_publisher(Bool, interface.MAVLINK_ENGAGED,
+                                                 interface.LATCHED_QOS)
+        self.pub_landed = self.create_publisher(Bool, interface.MAVLINK_LANDED,
+                                                interface.LATCHED_QOS)
         self.sub = self.create_subscription(TwistStamped, interface.SETPOINT, self._on_setpoint,
                                             interface.COMMAND_QOS, fast=True)
         self.command_services = [self.create_service(Trigger, f'{interface.MAVLINK_NS}/{name}',
@@ -161,11 +170,14 @@ class MavlinkBridgeNode(DiagnosedNode):
         b = self.bridge
         b.spin_once(self.now(), self._wall())
         v = b.vehicle
-        state = (v.mode, v.armed, b.link)
+        state = (v.mode, v.armed, b.link, b.engaged, v.landed)
         if state != self._published_state:
             self._published_state = state
             self.pub_mode.publish(String(data=v.mode))
             self.pub_armed.publish(Bool(data=v.armed))
+            self.pub_engaged.publish(Bool(data=b.engaged))
+            if v.landed is not None:
+                self.pub_landed.publish(Bool(data=v.landed))
         if v.positions != self._odom_count and v.q_NED_FRD is not None:
             self._odom_count = v.positions          # one Odometry per LOCAL_POSITION_NED
             self.pub_odom.publish(world_odom(
@@ -189,6 +201,12 @@ class MavlinkBridgeNode(DiagnosedNode):
             'messages in': s.messages_in, 'foreign system messages': s.foreign,
             'bad messages': s.bad_messages, 'link losses': s.link_losses,
             'commands sent': s.commands_sent, 'commands refused': s.commands_refused,
+            'engaged': b.engaged, 'landed': v.landed if v.landed is not None else 'unknown',
+            'odometry source': 'ODOMETRY' if v.odometry else 'LOCAL_POSITION_NED',
+            'stream requests': s.stream_requests,
+            **{f'{k} Hz': round(r, 1) for k, r in b.stream_rates.items()},
+            'autopilot clock offset s': b.clock.offset if b.clock.offset is not None
+            else 'unknown',
             'forward latency ms median': float(np.median(lat)),
             'forward latency ms p99': float(np.percentile(lat, 99)),
             'forward latency ms max': float(np.max(lat)),

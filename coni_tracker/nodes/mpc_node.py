@@ -14,6 +14,12 @@ judged from each stream's period) or when the wait budget runs out (`input_wait`
 `lockstep_timeout` in lockstep mode, where the simulator waits for the setpoint). A stream that
 is stale is not waited for: the controller then runs on what it has (static-gravity model or
 hold setpoint, `CgsMpcController.step`), and says so.
+
+Engagement (`engagement`): `none` flies the MPC from the first tick (a simulator that flies
+every setpoint); `autopilot` waits for the autopilot to fly the setpoints
+(/uav/mavlink/engaged, /uav/mavlink/landed from mavlink_bridge_node, std_msgs/Bool latched)
+and takes off or takes over through `coni_tracker.engagement.FlightSupervisor`: idle setpoints
+before, spool-up on the ground, approach, track.
 """
 from __future__ import annotations
 
@@ -34,9 +40,10 @@ from geometry_msgs.msg import (
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64, String
+from std_msgs.msg import Bool, Float64, String
 
 from coni_tracker.controller import CgsMpcController
+from coni_tracker.engagement import FlightSupervisor
 from coni_tracker.nodes import interface
 from coni_tracker.nodes.base import (
     OK,
@@ -65,6 +72,7 @@ from coni_tracker.params import to_dict
 from coni_tracker.types import PlatformEstimate
 
 _EPS = 1e-6
+ENGAGEMENTS = ('none', 'autopilot')
 
 
 class MpcNode(DiagnosedNode):
@@ -73,7 +81,7 @@ class MpcNode(DiagnosedNode):
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
         self.params = ConfigParameters(
-            self, ('variant', 'ukf', 'scheduling', 'vehicle', 'mpc', 'relative_filter'),
+            self, ('variant', 'ukf', 'scheduling', 'vehicle', 'mpc', 'relative_filter', 'takeoff'),
             on_change=self._reconfigure)
         self.p_ref = np.array(declare(self, 'reference_position', [0.0, 0.0, 1.5],
                                       'default reference p_G_A (hover point in G) until a '
@@ -96,6 +104,11 @@ class MpcNode(DiagnosedNode):
                                         '(wall time)', lo=0.01, hi=60.0, unit='s')
         self.publish_status = declare(self, 'publish_status', True,
                                       'publish the per-step status on /uav/mpc/status')
+        self.engagement = declare(self, 'engagement', 'none',
+                                  'none: fly the MPC from the first tick (every setpoint is '
+                                  'flown); autopilot: idle until /uav/mavlink/engaged, then '
+                                  'take off or take over (coni_tracker.engagement)',
+                                  choices=ENGAGEMENTS, read_only=True)
         if not (self.p_ref.shape == (3,) and finite(self.p_ref)):
             raise StartupError('parameter reference_position: expected 3 finite values')
         self.add_on_set_parameters_callback(self._check_reference)
@@ -104,6 +117,7 @@ class MpcNode(DiagnosedNode):
 
         self.rel_in = InputMonitor('relative state', 0.1)
         self.plat_in = InputMonitor('platform', 0.2)
+        self._autopilot = (False, None)             # (engaged, landed) as last reported
         self._build(self.params.cfg)
         self.confidence = 1.0
         self._pending_platform: dict[int, list] = {}
@@ -117,6 +131,7 @@ class MpcNode(DiagnosedNode):
         self._last_t: float | None = None
         self._win = _new_window()
         self._setpoint_msg = None                   # reused for publishing
+        self._phase = self.supervisor.phase
 
         self.pub_setpoint = self.create_publisher(TwistStamped, interface.SETPOINT,
                                                   interface.COMMAND_QOS)
@@ -135,6 +150,11 @@ class MpcNode(DiagnosedNode):
                                      interface.SENSOR_QOS, fast=True)
         self.create_subscription(PoseStamped, interface.REFERENCE, self._on_reference,
                                  interface.COMMAND_QOS)
+        if self.engagement == 'autopilot':
+            self.create_subscription(Bool, interface.MAVLINK_ENGAGED, self._on_engaged,
+                                     interface.LATCHED_QOS)
+            self.create_subscription(Bool, interface.MAVLINK_LANDED, self._on_landed,
+                                     interface.LATCHED_QOS)
         self._wait_timer = self.create_timer(self._budget(), self._on_wait_expired,
                                              clock=self._steady, autostart=False)
         self._tick_timer = None
@@ -149,6 +169,9 @@ class MpcNode(DiagnosedNode):
     def _build(self, cfg) -> None:
         self.cfg = cfg
         self.controller = CgsMpcController(cfg, self.p_ref, self.yaw_ref)
+        self.supervisor = FlightSupervisor(self.controller, self.engagement == 'autopilot')
+        if self._autopilot[0]:
+            self.supervisor.set_autopilot(*self._autopilot)
         self.rel_in.timeout = cfg.mpc.state_timeout
         self.plat_in.timeout = cfg.mpc.platform_timeout
         # the preview's stamp lies N_LA dt ahead of its IMU sample
@@ -178,10 +201,10 @@ class MpcNode(DiagnosedNode):
         for p in params:
             if p.name == 'reference_position':
                 self.p_ref = np.asarray(p.value, dtype=float)
-                self.controller.set_reference(self.p_ref, self.yaw_ref)
+                self.supervisor.set_reference(self.p_ref, self.yaw_ref)
             elif p.name == 'reference_yaw':
                 self.yaw_ref = float(p.value)
-                self.controller.set_reference(self.p_ref, self.yaw_ref)
+                self.supervisor.set_reference(self.p_ref, self.yaw_ref)
             elif p.name == 'input_wait':
                 self.input_wait = float(p.value)
             elif p.name == 'lockstep_timeout':
@@ -263,13 +286,26 @@ class MpcNode(DiagnosedNode):
             return
         p, yaw = reference_from_pose(msg)
         before = self.controller.rejected
-        self.controller.set_reference(p, yaw)
+        self.supervisor.set_reference(p, yaw)
         if self.controller.rejected > before:
             self.ref_dropped += 1
             self.get_logger().warning('ignored a non-finite reference', throttle_duration_sec=5.0)
         else:
             self.ref_accepted += 1
             self.p_ref, self.yaw_ref = p, yaw
+
+    def _on_engaged(self, msg: Bool) -> None:
+        self._on_autopilot(bool(msg.data), self._autopilot[1])
+
+    def _on_landed(self, msg: Bool) -> None:
+        self._on_autopilot(self._autopilot[0], bool(msg.data))
+
+    def _on_autopilot(self, engaged: bool, landed: bool | None) -> None:
+        if engaged != self._autopilot[0]:
+            self.get_logger().info('the autopilot flies the setpoints: taking over' if engaged
+                                   else 'the autopilot no longer flies the setpoints: idle')
+        self._autopilot = (engaged, landed)
+        self.supervisor.set_autopilot(engaged, landed)
 
     # -- ticks ----------------------------------------------------------------------------
     def _on_clock(self, msg: Clock) -> None:
@@ -328,7 +364,7 @@ class MpcNode(DiagnosedNode):
         self._wait_timer.cancel()
         self._pending = None
         ctrl = self.controller
-        sp = ctrl.step(t)
+        sp = self.supervisor.step(t)
         if not finite(sp.thrust, sp.rates_A):     # never expected: the core guarantees it
             sp = ctrl.mapper.hold(t, 9.80665)
         self._setpoint_msg = setpoint_to_msg(sp, self.body_frame_id, self._setpoint_msg)
@@ -336,7 +372,7 @@ class MpcNode(DiagnosedNode):
         wall = time.monotonic()
         self._last_t = t
         self.steps += 1
-        rep = ctrl.report
+        rep = self.supervisor.report
         w = self._win
         w['steps'] += 1
         w['modes'][rep.mode] += 1
@@ -348,6 +384,9 @@ class MpcNode(DiagnosedNode):
         if sol is not None:
             w['solve_ms'].append(sol.solve_ms)
             w['fallbacks'] += int(sol.fallback)
+        if rep.phase != self._phase:
+            self.get_logger().info(f'phase: {rep.phase}')
+            self._phase = rep.phase
         self.warn_once('hold', rep.mode == 'hold',
                        'no relative state: hold setpoint (hover thrust, zero rates)',
                        'relative state received: MPC active')
@@ -359,9 +398,9 @@ class MpcNode(DiagnosedNode):
         ctrl.prepare()       # the next step's QP, now that the setpoint is out
 
     def _publish_status(self, t: float, sp, wait_ms: float) -> None:
-        rep = self.controller.report
+        rep = self.supervisor.report
         sol, wts = rep.solution, rep.weights
-        values = {'mode': rep.mode, 'compute_ms': rep.compute_ms,
+        values = {'mode': rep.mode, 'phase': rep.phase, 'compute_ms': rep.compute_ms,
                   'prepare_ms': rep.prepare_ms, 'latency_ms': wait_ms,
                   'thrust': sp.thrust, 'saturated': rep.saturated, 'tighten': rep.tighten}
         values.update({f'rates_{a}': float(v) for a, v in zip('pqr', sp.rates_A, strict=True)})
@@ -391,9 +430,9 @@ class MpcNode(DiagnosedNode):
         solve = np.asarray(w['solve_ms']) if w['solve_ms'] else np.zeros(1)
         comp = np.asarray(w['compute_ms']) if w['compute_ms'] else np.zeros(1)
         periods = np.diff(w['wall']) * 1e3 if len(w['wall']) > 2 else np.zeros(1)
-        mode = self.controller.report.mode
+        mode = self.supervisor.report.mode
         values.update({
-            'mode': mode,
+            'mode': mode, 'phase': self.supervisor.phase,
             'steps (window)': w['steps'],
             'mode mpc / static_gravity / hold (window)':
                 f"{w['modes']['mpc']} / {w['modes']['static_gravity']} / {w['modes']['hold']}",
@@ -417,13 +456,16 @@ class MpcNode(DiagnosedNode):
             'references accepted / ignored': f'{self.ref_accepted} / {self.ref_dropped}',
             'confidence c_ukf': self.confidence,
         })
-        wts = self.controller.report.weights
+        wts = self.supervisor.report.weights
         if wts is not None:
             values['eta'] = wts.eta
             values['beta_comp'] = wts.beta_comp
         self._win = _new_window()
         if self.steps == 0:
             return WARN, 'no control tick yet (no clock?)', values
+        if mode in ('idle', 'spool'):
+            return OK, f'{mode}: waiting for the autopilot' if mode == 'idle' else \
+                'spool-up for take-off', values
         if mode == 'hold':
             return WARN, 'no relative state: holding (hover thrust, zero rates)', values
         if mode == 'static_gravity':

@@ -9,7 +9,11 @@ SET_ATTITUDE_TARGET per valid setpoint: type_mask ATTITUDE_IGNORE (128), identit
 in the ignored field, body rates FLU -> FRD (p, -q, -r), normalized thrust from the
 `ThrustModel`, time_boot_ms = the setpoint's stamp in ms (PX4 does not use it; the simulator's
 PX4 stand-in paces its lockstep with it). In: HEARTBEAT (mode, armed, link liveness),
-ATTITUDE_QUATERNION, LOCAL_POSITION_NED, COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER).
+ODOMETRY (or, from an autopilot without it, LOCAL_POSITION_NED with the latest
+ATTITUDE_QUATERNION), EXTENDED_SYS_STATE (landed), COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER). The
+telemetry it needs it asks for (`stream_rates`, MAV_CMD_SET_MESSAGE_INTERVAL), again while the
+measured rate differs. Vehicle states carry their sample time on the `now` clock, from the
+autopilot's stamps (`AutopilotClock`): their age is measured, not assumed.
 
 Two injected time bases: `now` is the node's clock (simulated time under use_sim_time), on which
 the setpoint stream lives (watchdog, stream duration before OFFBOARD, state stamps); `wall` is a
@@ -27,7 +31,8 @@ import numpy as np
 
 from coni_tracker.frames import GRAVITY, quat_to_rot, rot_to_rpy
 from coni_tracker.px4 import mav
-from coni_tracker.px4.config import BridgeConfig
+from coni_tracker.px4.clock import AutopilotClock
+from coni_tracker.px4.config import BridgeConfig, parse_stream_rates
 from coni_tracker.px4.thrust import ThrustModel
 
 mavlink = mav.mavlink
@@ -37,6 +42,9 @@ IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
 MAX_MESSAGES_PER_SPIN = 500
 HOVER_PARAM = 'MPC_THR_HOVER'
 WATCHDOG_LOG_PERIOD = 5.0   # s (node clock), least time between two watchdog log lines
+STREAM_CHECK_PERIOD = 2.0   # s (wall clock) between two checks of the telemetry rates
+STREAM_TOLERANCE = 0.3      # a stream within this fraction of its requested rate is served
+STREAM_ATTEMPTS = 5         # requests per stream before the bridge reports it unserved
 
 
 @dataclass
@@ -47,13 +55,15 @@ class VehicleState:
     mode: str = 'UNKNOWN'
     armed: bool = False
     system_status: int = 0
+    landed: bool | None = None            # EXTENDED_SYS_STATE (None: not reported)
     q_NED_FRD: np.ndarray | None = None
     rates_FRD: np.ndarray | None = None
-    attitude_t: float | None = None
+    attitude_t: float | None = None       # sample time (now clock)
     p_NED: np.ndarray | None = None
     v_NED: np.ndarray | None = None
-    position_t: float | None = None
-    positions: int = 0                    # LOCAL_POSITION_NED messages taken
+    position_t: float | None = None       # sample time (now clock)
+    positions: int = 0                    # ODOMETRY or LOCAL_POSITION_NED messages taken
+    odometry: bool = False                # ODOMETRY arrives: it alone gives the state
 
     @property
     def offboard(self) -> bool:
@@ -88,6 +98,7 @@ class BridgeStats:
     watchdog_trips: int = 0
     commands_sent: int = 0
     commands_refused: int = 0
+    stream_requests: int = 0
     latency_ms: list[float] = field(default_factory=list)
 
 
@@ -123,8 +134,26 @@ class Px4Bridge:
         self._watchdog_logged = -math.inf
         self._watchdog_muted = 0
         self._last_stamp_ms = 0
+        self.clock = AutopilotClock()
+        self.streams = parse_stream_rates(cfg.stream_rates)
+        self.stream_rates: dict[str, float] = {}      # measured over the last check period
+        self._stream_counts: dict[str, int] = dict.fromkeys(self.streams, 0)
+        self._stream_attempts: dict[str, int] = dict.fromkeys(self.streams, 0)
+        self._next_stream_check = -math.inf
+        self._stream_check_t: float | None = None
         self._log('info', f'thrust model: {self.thrust_model.describe()} '
                           f'(hover throttle from {cfg.hover_throttle_source})')
+
+    @property
+    def engaged(self) -> bool:
+        """The autopilot flies our setpoints: link up, OFFBOARD and armed. A command of ours
+        that the autopilot accepted counts at once: its HEARTBEAT shows the change up to a
+        second later, and in that second it already flies (or no longer flies) them."""
+        v, p = self.vehicle, self.pending
+        acked = p.name if p is not None and p.acked_t is not None else None
+        offboard = (v.offboard or acked == 'offboard') and acked not in ('hold', 'land')
+        armed = (v.armed or acked == 'arm') and acked != 'disarm'
+        return self.link == 'up' and offboard and armed
 
     # -- setpoints ---------------------------------------------------------------------------
     def forward(self, now: float, stamp: float, thrust: float, rates_A,
@@ -194,6 +223,7 @@ class Px4Bridge:
         self._run_watchdog(now)
         if self.link == 'up':
             self._request_hover_param(wall)
+            self._check_streams(wall)
             self._run_command(wall)
             self._run_engage(now, wall)
 
@@ -216,6 +246,8 @@ class Px4Bridge:
                 continue
             if msg.get_srcSystem() != self.cfg.target_system:
                 continue
+            if kind in self._stream_counts:
+                self._stream_counts[kind] += 1
             handler = self._HANDLERS.get(kind)
             if handler is not None:
                 handler(self, now, wall, msg)
@@ -245,23 +277,65 @@ class Px4Bridge:
             self.pending = None
 
     def _on_attitude(self, now: float, wall: float, m) -> None:
-        q = np.array([m.q1, m.q2, m.q3, m.q4], dtype=float)
-        rates = np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(rates))) or np.linalg.norm(q) < 0.5:
-            self.stats.bad_messages += 1
+        if self.vehicle.odometry:
+            return
+        q, rates = self._attitude(m.q1, m.q2, m.q3, m.q4, m)
+        if q is None:
             return
         v = self.vehicle
-        v.q_NED_FRD, v.rates_FRD, v.attitude_t = q / np.linalg.norm(q), rates, now
+        v.q_NED_FRD, v.rates_FRD = q, rates
+        v.attitude_t = self.clock.observe(m.time_boot_ms * 1e-3, now)
+
+    def _attitude(self, w, x, y, z, m):
+        """(unit q, rates) of a message with a quaternion and roll/pitch/yawspeed, or (None,
+        None) counted as bad."""
+        q = np.array([w, x, y, z], dtype=float)
+        rates = np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float)
+        n = float(np.linalg.norm(q))
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(rates))) or not 0.5 < n < 2.0:
+            self.stats.bad_messages += 1
+            return None, None
+        return q / n, rates
 
     def _on_local_position(self, now: float, wall: float, m) -> None:
+        if self.vehicle.odometry:
+            return
         p = np.array([m.x, m.y, m.z], dtype=float)
         vel = np.array([m.vx, m.vy, m.vz], dtype=float)
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel))):
             self.stats.bad_messages += 1
             return
         v = self.vehicle
-        v.p_NED, v.v_NED, v.position_t = p, vel, now
+        v.p_NED, v.v_NED = p, vel
+        v.position_t = self.clock.observe(m.time_boot_ms * 1e-3, now)
         v.positions += 1
+
+    def _on_odometry(self, now: float, wall: float, m) -> None:
+        """ODOMETRY in MAV_FRAME_LOCAL_NED, velocity in it or in the body (FRD)."""
+        if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id not in (
+                mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD):
+            self.stats.bad_messages += 1
+            return
+        q, rates = self._attitude(*m.q, m)
+        p = np.array([m.x, m.y, m.z], dtype=float)
+        vel = np.array([m.vx, m.vy, m.vz], dtype=float)
+        if q is None or not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel))):
+            if q is not None:
+                self.stats.bad_messages += 1
+            return
+        if m.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:
+            vel = quat_to_rot(q) @ vel
+        v = self.vehicle
+        v.odometry = True
+        v.p_NED, v.v_NED, v.q_NED_FRD, v.rates_FRD = p, vel, q, rates
+        v.position_t = v.attitude_t = self.clock.observe(m.time_usec * 1e-6, now)
+        v.positions += 1
+
+    def _on_extended_sys_state(self, now: float, wall: float, m) -> None:
+        states = (mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_IN_AIR,
+                  mavlink.MAV_LANDED_STATE_TAKEOFF, mavlink.MAV_LANDED_STATE_LANDING)
+        if m.landed_state in states:
+            self.vehicle.landed = m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
 
     def _on_ack(self, now: float, wall: float, m) -> None:
         p = self.pending
@@ -307,6 +381,8 @@ class Px4Bridge:
 
     _HANDLERS: ClassVar[dict] = {'HEARTBEAT': _on_heartbeat, 'ATTITUDE_QUATERNION': _on_attitude,
                                  'LOCAL_POSITION_NED': _on_local_position,
+                                 'ODOMETRY': _on_odometry,
+                                 'EXTENDED_SYS_STATE': _on_extended_sys_state,
                                  'COMMAND_ACK': _on_ack, 'PARAM_VALUE': _on_param_value}
 
     # -- link, watchdog ----------------------------------------------------------------------
@@ -321,6 +397,8 @@ class Px4Bridge:
             self.pending = None
             self.hover_from_autopilot = None
             self._next_param_request = -math.inf
+            self._stream_attempts = dict.fromkeys(self.streams, 0)
+            self._stream_check_t, self._next_stream_check = None, -math.inf
             if self.engage != 'off':
                 self.engage = 'waiting'
 
@@ -368,6 +446,37 @@ class Px4Bridge:
         roll, pitch, _ = rot_to_rpy(quat_to_rot(q))
         k, lim = self.cfg.descend_level_gain, self.cfg.descend_rate_max
         return np.clip(np.array([-k * roll, -k * pitch, 0.0]), -lim, lim)
+
+    def _check_streams(self, wall: float) -> None:
+        """Measure the telemetry rates; ask for each stream that is not as requested."""
+        if wall < self._next_stream_check:
+            return
+        if self._stream_check_t is not None:
+            span = wall - self._stream_check_t
+            self.stream_rates = {k: n / span for k, n in self._stream_counts.items()}
+        for name, hz in self.streams.items():
+            measured = self.stream_rates.get(name)
+            served = measured is not None and (
+                abs(measured - hz) <= STREAM_TOLERANCE * hz if hz > 0.0 else measured == 0.0)
+            if served:
+                continue
+            attempts = self._stream_attempts[name]
+            if attempts >= STREAM_ATTEMPTS:
+                if attempts == STREAM_ATTEMPTS:
+                    self._stream_attempts[name] += 1       # said once
+                    self._log('warn', f'{name}: asked for {hz:g} Hz {attempts} times, the '
+                                      f'autopilot sends {measured:.1f} Hz')
+                continue
+            self._stream_attempts[name] = attempts + 1
+            interval = -1.0 if hz == 0.0 else 1e6 / hz
+            self.conn.mav.command_long_send(
+                self.cfg.target_system, self.cfg.target_component,
+                mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                float(getattr(mavlink, f'MAVLINK_MSG_ID_{name}')), interval, 0, 0, 0, 0, 0)
+            self.stats.stream_requests += 1
+        self._stream_counts = dict.fromkeys(self.streams, 0)
+        self._stream_check_t = wall
+        self._next_stream_check = wall + STREAM_CHECK_PERIOD
 
     def _request_hover_param(self, wall: float) -> None:
         if self.hover_from_autopilot is not None or wall < self._next_param_request:

@@ -66,6 +66,12 @@ class BridgeConfig:
                                                        'HEARTBEAT that shows the change')
     command_retries: int = param(3, 0, 20, doc='resends of a command that times out or is '
                                                'refused')
+    stream_rates: tuple[str, ...] = param(
+        ('ODOMETRY:100', 'EXTENDED_SYS_STATE:5', 'ATTITUDE:0', 'GLOBAL_POSITION_INT:0'),
+        doc='telemetry the bridge asks the autopilot for (MAV_CMD_SET_MESSAGE_INTERVAL) as '
+            'NAME:HZ, 0 turns a stream off; asked again while the measured rate differs. '
+            'ODOMETRY (pose, velocity and body rates of one sample, with its sample time) is '
+            'preferred; without it LOCAL_POSITION_NED and ATTITUDE_QUATERNION are used')
 
     def validate(self):
         if self.throttle_min >= self.throttle_max:
@@ -76,6 +82,26 @@ class BridgeConfig:
             raise ValueError('allowed_systems must include target_system')
         if self.link_timeout <= self.heartbeat_period:
             raise ValueError('link_timeout must exceed heartbeat_period')
+        parse_stream_rates(self.stream_rates)
 
 
-__all__ = ['HOVER_SOURCES', 'WATCHDOG_ACTIONS', 'BridgeConfig']
+def parse_stream_rates(entries) -> dict[str, float]:
+    """{'ODOMETRY': 100.0, ...} from NAME:HZ entries; ValueError naming a bad one."""
+    from coni_tracker.px4.mav import mavlink
+    out = {}
+    for entry in entries:
+        name, sep, rate = str(entry).partition(':')
+        name = name.strip().upper()
+        try:
+            hz = float(rate)
+        except ValueError:
+            hz = float('nan')
+        if not sep or not 0.0 <= hz <= 1000.0:
+            raise ValueError(f'stream_rates: {entry!r} is not NAME:HZ with HZ in [0, 1000]')
+        if f'MAVLINK_MSG_ID_{name}' not in vars(mavlink):
+            raise ValueError(f'stream_rates: {name!r} is not a MAVLink message')
+        out[name] = hz
+    return out
+
+
+__all__ = ['HOVER_SOURCES', 'WATCHDOG_ACTIONS', 'BridgeConfig', 'parse_stream_rates']

@@ -128,6 +128,7 @@ def demo_params(scenario_arg: str, scenario, args, latency: float | None = None)
             'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
     }
     if args.mavlink or args.uav_link == 'mavlink':
+        params['mpc']['ros__parameters']['engagement'] = 'autopilot'
         bridge = {'use_sim_time': True, 'auto_offboard': True, 'auto_arm': True}
         sim = params['sim']['ros__parameters']
         if args.mavlink:

@@ -137,10 +137,13 @@ class ProcessGroup:
 
 
 def launch_overrides(which: str, mode: str = 'lockstep', scenario: str | None = None) -> dict:
-    """The per-node settings of launch/sim.launch.py (which='sim') or onboard.launch.py."""
+    """The per-node settings of launch/sim.launch.py (which='sim'), onboard.launch.py or
+    px4.launch.py (the MPC waits for the autopilot to fly its setpoints)."""
     sim_time = which == 'sim'
     out = {name: {'ros__parameters': {'use_sim_time': sim_time}} for name in ONBOARD}
     out['mpc']['ros__parameters']['lockstep'] = sim_time and mode == 'lockstep'
+    if which == 'px4':
+        out['mpc']['ros__parameters']['engagement'] = 'autopilot'
     if which == 'sim':
         out['sim'] = {'ros__parameters': {'mode': mode}}
         if scenario:
