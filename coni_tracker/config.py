@@ -197,10 +197,16 @@ class MpcConfig:
     state_timeout: float = param(0.1, 0.01, 10.0, 's',
                                  'older relative states give a hold setpoint (hover, no rates)')
     latency: float = param(0.0, 0.0, 0.2, 's',
-                           'known total loop latency to compensate (relative-state age plus '
-                           'setpoint-to-actuation delay), rounded to whole periods dt: the '
-                           'relative state and attitude are predicted forward over the '
-                           'setpoints still in flight (coni_tracker/latency.py); 0: off')
+                           'setpoint-to-actuation delay to compensate (the link, the '
+                           'autopilot\'s rate loop and the motors: the mean delay of the body '
+                           'rates\' response) on top of the relative state\'s age, measured '
+                           'from its stamp at every step; the relative state and attitude are '
+                           'predicted over the setpoints in flight (coni_tracker/latency.py). '
+                           'With latency_estimate: the value until the first estimate')
+    latency_estimate: bool = param(False, doc='estimate the setpoint-to-actuation delay online '
+                                              'from the commanded and the measured body rates '
+                                              '(coni_tracker/actuation.py) and cap the '
+                                              'roll/pitch attitude gain at 0.4 / delay')
     direct_solve: bool = param(True, doc='when the unconstrained optimum (one Cholesky solve) '
                                          'satisfies every constraint it is the QP\'s exact '
                                          'solution and OSQP is skipped; off: OSQP every step')

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coni_tracker.actuation import ActuationEstimator
 from coni_tracker.config import ControllerConfig
 from coni_tracker.frames import E3, GRAVITY, cross, quat_to_rot
 from coni_tracker.latency import LatencyPredictor
@@ -29,6 +30,11 @@ from coni_tracker.scheduling import GainScheduler, Weights
 from coni_tracker.types import ImuSample, PlatformEstimate, RelativeState, Setpoint
 
 ACTIVITY_WINDOW_S = 1.0  # averaging time of the constraint-activity signal
+MAX_LATENCY = 0.3        # [s] the most loop latency (age + actuation delay) compensated
+ATTITUDE_MARGIN = 0.4
+"""With an estimated actuation delay D, the roll/pitch attitude gain is at most this / D: the
+attitude loop around a first-order rate response with dead time stays well damped (its
+damping ratio about 0.7 at 0.4)."""
 _STATIC = PlatformEstimate(0.0, np.zeros(3), np.zeros(3), GRAVITY * E3)
 
 
@@ -50,6 +56,8 @@ class StepReport:
     """Time of `step` itself (with a `prepare` it had to do)."""
     prepare_ms: float = 0.0
     """Time of the `prepare` this step used, wherever it ran."""
+    latency_ms: float = 0.0
+    """The loop latency compensated: the relative state's age plus the actuation delay."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +82,8 @@ class CgsMpcController:
         self.mpc = LtvMpc(cfg.mpc, cfg.vehicle)
         self.mapper = SetpointMapper(cfg.vehicle, cfg.mpc.dt)
         self.filter = RelativeStateFilter(cfg.relative_filter)
-        self.latency = LatencyPredictor(cfg.mpc.latency, cfg.mpc.dt)
+        self.latency = LatencyPredictor(MAX_LATENCY, cfg.mpc.dt)
+        self.actuation = ActuationEstimator(cfg.mpc.dt) if cfg.mpc.latency_estimate else None
         m = cfg.mpc
         n = (min(m.horizon, math.ceil(m.preview_time / m.dt - 1e-9) + 1)
              if m.preview == 'extrapolate' else 1)
@@ -95,7 +104,7 @@ class CgsMpcController:
         estimate) re-initialised from the next measurement, no prepared QP, no setpoint
         history, no constraint activity; the platform estimate and the reference stay."""
         self.filter = RelativeStateFilter(self.cfg.relative_filter)
-        self.latency = LatencyPredictor(self.cfg.mpc.latency, self.cfg.mpc.dt)
+        self.latency = LatencyPredictor(MAX_LATENCY, self.cfg.mpc.dt)
         self._applied = self._used = self._prepared = None
         self._filter_predicted = False
         self.activity = 0.0
@@ -122,6 +131,18 @@ class CgsMpcController:
     def set_platform(self, est: PlatformEstimate | None) -> None:
         if est is not None:
             self.platform = est
+
+    def set_body_rates(self, t: float, rates_A) -> None:
+        """The vehicle's measured body rates (FLU) [rad/s] at their sample time t, for the
+        online actuation-delay estimate (mpc.latency_estimate); ignored without it."""
+        if self.actuation is not None and finite(t, rates_A):
+            self.actuation.measurement(t, rates_A)
+
+    @property
+    def actuation_delay(self) -> float:
+        """The setpoint-to-actuation delay compensated [s]: estimated, or mpc.latency."""
+        a = self.actuation
+        return a.delay if a is not None and a.delay is not None else self.cfg.mpc.latency
 
     def _horizon_params(self, est: PlatformEstimate, shift: float):
         """omega (n,3) and alpha (3,) over the distinct stages of the horizon (the last one
@@ -209,20 +230,29 @@ class CgsMpcController:
                 x[:3], est.alpha_G - prep.alpha_G)
         tighten = self._tightening(est) if cfg.use_ukf else 0.0
         qp = prep.qp
+        delay = self.actuation_delay
+        latency = max(t - rs.t, 0.0) + delay            # the measured age + actuation
+        n = self.latency.steps(latency)
         if self.mpc.nx == 9:        # a~ = a_thrust + g, realised at the measurement's time
-            acting = self.latency.acting_thrust()
+            acting = self.latency.acting_thrust(n)
             x = np.concatenate([x, g + (float(np.linalg.norm(g)) if acting is None
                                         else acting) * R_G_A[:, 2]])
         x_now, R_now = self.latency.predict(x, R_G_A, qp.A[0], qp.B[0], qp.B[0] @ g,
-                                            est.omega_G)
+                                            est.omega_G, n)
         sol = self.mpc.finish(qp, x_now, g, tighten)
+        if self.actuation is not None and self.actuation.delay is not None:
+            self.mapper.limit_attitude_gain(ATTITUDE_MARGIN / max(delay, cfg.mpc.dt))
         mapped = self.mapper.map(t, sol.u0, sol.u1, R_now, est.omega_G, self.yaw_ref)
         sp = mapped.setpoint
         self.latency.record(sp, sol.u0)
+        if self.actuation is not None:
+            self.actuation.command(t, sp.rates_A)
+            self.actuation.update(t)
         # the filter carries d as a state: predict with the [p, v] model's affine term less
         # B d; it stays at the measurement's time, so with the thrust that acted then
         self._applied = (qp.A_pv, qp.B_pv, qp.B_pv @ (g - d),
-                         self.latency.acting_thrust() * R_G_A[:, 2])
+                         self.latency.acting_thrust(n) * R_G_A[:, 2])
+        report.latency_ms = 1e3 * latency
         self._used = est
         report.u_G, report.weights, report.tighten, report.d_G = sol.u0, weights, tighten, d
         report.x_G = x

@@ -1,9 +1,10 @@
 """Loop-latency compensation: predict the relative state over the setpoints still in flight.
 
-With a total loop latency L = N dt (relative-state age plus setpoint-to-actuation delay), the
-setpoint computed at t_k acts on the state of t_k + L_cmd, while the newest measurement is of
-t_k - L_meas. In between act exactly the last N setpoints sent (those given in
-[t_k - L, t_k)). A Smith-predictor-style forward propagation through them gives the state
+With a total loop latency L = N dt (relative-state age L_meas plus setpoint-to-actuation delay
+L_cmd), the setpoint computed at t_k acts on the state of t_k + L_cmd, while the newest
+measurement is of t_k - L_meas. In between act exactly the last N setpoints sent (those given
+in [t_k - L, t_k)). N may change from step to step (a measured age, an estimated delay). A
+Smith-predictor-style forward propagation through them gives the state
 the new setpoint will meet:
 
     translation (eq. 3.1, discretised as in the MPC):  x <- A x + B (T_j z_A) + c,
@@ -28,13 +29,13 @@ from coni_tracker.types import Setpoint
 
 
 class LatencyPredictor:
-    """Keeps the last N + 1 setpoints; `predict` propagates over the N in flight."""
+    """Keeps the last n_max + 1 setpoints; `predict` propagates over the N in flight."""
 
-    def __init__(self, latency: float, dt: float):
-        self.n = round(latency / dt)
-        """N: latency in whole control periods."""
+    def __init__(self, max_latency: float, dt: float):
+        self.n_max = round(max_latency / dt)
+        """The most periods a latency can span."""
         self.dt = dt
-        self.sent: deque[tuple[Setpoint, np.ndarray]] = deque(maxlen=self.n + 1)
+        self.sent: deque[tuple[Setpoint, np.ndarray]] = deque(maxlen=self.n_max + 1)
         """The setpoints sent with the thrust accelerations they command in G, oldest first
         (before the first one: none)."""
 
@@ -42,30 +43,34 @@ class LatencyPredictor:
         """Remember a setpoint just sent and the thrust acceleration u_G (3) it commands;
         before any, pad the history with it."""
         if not self.sent:
-            self.sent.extend([(sp, u_G)] * (self.n + 1))
+            self.sent.extend([(sp, u_G)] * (self.n_max + 1))
         else:
             self.sent.append((sp, u_G))
 
-    def acting_thrust(self) -> float | None:
-        """Thrust of the setpoint acting at the newest measurement's time (N steps old; None
-        before the first one)."""
-        return self.sent[0][0].thrust if self.sent else None
+    def steps(self, latency: float) -> int:
+        """N for a latency [s]: whole periods, at most n_max."""
+        return min(max(round(latency / self.dt), 0), self.n_max)
+
+    def acting_thrust(self, n: int) -> float | None:
+        """Thrust of the setpoint acting at the newest measurement's time, N = n steps old
+        (None before the first one)."""
+        return self.sent[-1 - n][0].thrust if self.sent else None
 
     def predict(self, x: np.ndarray, R_G_A: np.ndarray, A: np.ndarray, B: np.ndarray,
-                c: np.ndarray, omega_G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The state ([p, v] (6), or [p, v, a~] (9) with a lag) and R_G_A (3x3) after the N
-        setpoints in flight (N = 0: unchanged).
+                c: np.ndarray, omega_G: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The state ([p, v] (6), or [p, v, a~] (9) with a lag) and R_G_A (3x3) after the
+        N = n setpoints in flight (0: unchanged).
 
         A (nx,nx), B (nx,3), c (nx): one step of the MPC's discretised model (eq. 3.1, affine
         term with the disturbance estimate); omega_G [rad/s] in G.
         """
-        if self.n == 0 or len(self.sent) <= self.n:
+        if n == 0 or not self.sent:
             return x, R_G_A
         x = np.array(x, dtype=float)
         R = np.array(R_G_A, dtype=float)
         lagged = len(x) == 9
         turn_G = Rotation.from_rotvec(-np.asarray(omega_G, dtype=float) * self.dt).as_matrix()
-        for sp, u_G in list(self.sent)[1:]:
+        for sp, u_G in list(self.sent)[len(self.sent) - n:]:
             x = A @ x + B @ (u_G if lagged else sp.thrust * R[:, 2]) + c
             R = turn_G @ R @ Rotation.from_rotvec(np.asarray(sp.rates_A) * self.dt).as_matrix()
         return x, R

@@ -51,6 +51,10 @@ class SetpointMapper:
         self.k_att = np.array([cfg.k_att_rp, cfg.k_att_rp, cfg.k_att_yaw])
         self.rate_max = np.array([cfg.rate_max_rp, cfg.rate_max_rp, cfg.rate_max_yaw])
 
+    def limit_attitude_gain(self, k_max: float) -> None:
+        """Roll/pitch attitude gain min(vehicle.k_att_rp, k_max) from now on."""
+        self.k_att[:2] = min(self.cfg.k_att_rp, k_max)
+
     def map(self, t: float, u0_G, u1_G, R_G_A, omega_G, yaw_G: float) -> MappedSetpoint:
         """Thrust = u0 projected on the body z axis; rates = -K e_R + feed-forwards, clipped."""
         cfg = self.cfg

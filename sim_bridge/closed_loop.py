@@ -77,8 +77,9 @@ def run_closed_loop(scenario: Scenario, cfg: ControllerConfig, progress=None) ->
                 stack.on_imu(m)
             else:
                 stack.on_relative_state(m)
-        sp = stack.step(sim.t)
         truth = sim.truth()
+        ctrl.set_body_rates(truth.t, truth.uav.omega_A)    # the vehicle's gyro (noise-free)
+        sp = stack.step(sim.t)
         rep = ctrl.report
         est = ctrl.platform
         w = rep.weights

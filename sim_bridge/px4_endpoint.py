@@ -4,7 +4,7 @@
     while running:
         ep.poll(now)                                   # commands, setpoints, failsafe
         sim.advance(ep.command(now, sim.uav.truth()), dt)
-        ep.send_telemetry(sim.t, sim.uav.truth())      # ATTITUDE_QUATERNION, LOCAL_POSITION_NED
+        ep.send_telemetry(sim.t, sim.uav.truth())      # the streams that are due
     ep.close()
 
 It mirrors PX4's offboard interface closely enough to test the whole MAVLink path without PX4
@@ -21,6 +21,11 @@ body is FLU in the simulator and FRD on the wire:
 SET_ATTITUDE_TARGET (type_mask ATTITUDE_IGNORE, body rates FRD, normalized thrust) becomes a
 `Setpoint`: rates back to FLU, thrust T = g * throttle / hover_throttle (`ThrustModel` with the
 simulated vehicle's own hover throttle, which may differ from the companion's assumption).
+
+Telemetry streams as PX4's onboard link does (`PX4_STREAMS`, its defaults; measured on PX4 SITL,
+docs/px4_endpoint.md): ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ODOMETRY (pose,
+velocity and rates of one sample) and EXTENDED_SYS_STATE, each on its own rate grid, changed by
+MAV_CMD_SET_MESSAGE_INTERVAL (interval -1: off, 0: default) up to PX4's caps (`MAX_RATES`).
 """
 from __future__ import annotations
 
@@ -34,6 +39,8 @@ from coni_tracker.frames import (
     attitude_flu_enu_to_frd_ned,
     enu_to_ned,
     flu_to_frd,
+    quat_to_rot,
+    rot_to_rpy,
     vee,
     yaw_of,
 )
@@ -68,6 +75,15 @@ MODES = {'POSCTL': (MAIN_POSCTL, 0), 'OFFBOARD': (MAIN_OFFBOARD, 0),
 """The modes this endpoint flies, by PX4 name -> (main, sub)."""
 LOSS_ACTIONS = {'hold': 'AUTO.LOITER', 'land': 'AUTO.LAND'}
 HOLD_MODES = ('POSCTL', 'AUTO.LOITER')
+PX4_STREAMS = {'ATTITUDE': 100.0, 'ATTITUDE_QUATERNION': 50.0, 'LOCAL_POSITION_NED': 30.0,
+               'ODOMETRY': 30.0, 'EXTENDED_SYS_STATE': 5.0}
+"""Default rates [Hz] of PX4's onboard MAVLink link (MAVLINK_MODE_ONBOARD) for the streams
+emulated here."""
+MAX_RATES = {'ODOMETRY': 125.0}
+"""PX4 SITL serves ODOMETRY at its estimator's output rate at most (125 Hz measured) ..."""
+MAX_RATE = 250.0
+"""... and any other stream at its 250 Hz loop at most."""
+NAN_COVARIANCE = [float('nan')] * 21
 MAX_MESSAGES_PER_POLL = 10000
 """A flood cannot keep `poll` from returning."""
 PARAMS = ('MPC_THR_HOVER',)
@@ -100,7 +116,7 @@ class Px4Endpoint:
     def __init__(self, url: str = 'udpout:127.0.0.1:14540', *, system_id: int = 1,
                  component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
                  signing_key: bytes | None = None, hover_throttle: float = 0.5,
-                 telemetry_rate: float = 50.0, offboard_min_stream: float = 1.0,
+                 streams: dict[str, float] | None = None, offboard_min_stream: float = 1.0,
                  offboard_loss_timeout: float = 0.5, loss_action: str = 'hold',
                  start_armed: bool = False, start_mode: str = 'AUTO.LOITER',
                  ground_z: float = 0.0, gains: HoldGains = HoldGains()):
@@ -108,11 +124,16 @@ class Px4Endpoint:
             raise ValueError(f'loss_action {loss_action!r}: one of {list(LOSS_ACTIONS)}')
         if start_mode not in MODES:
             raise ValueError(f'start_mode {start_mode!r}: one of {list(MODES)}')
-        if not telemetry_rate > 0.0:
-            raise ValueError(f'telemetry_rate {telemetry_rate}: must be positive')
+        streams = dict(PX4_STREAMS if streams is None else streams)
+        unknown = set(streams) - set(PX4_STREAMS)
+        if unknown or any(not 0.0 <= hz <= MAX_RATE for hz in streams.values()):
+            raise ValueError(f'streams {streams}: rates in [0, {MAX_RATE:g}] Hz of '
+                             f'{sorted(PX4_STREAMS)}')
         self.system_id, self.component_id = int(system_id), int(component_id)
         self.thrust_model = ThrustModel(hover_throttle)
-        self.telemetry_rate = float(telemetry_rate)
+        self.default_streams = streams
+        self.streams = dict(streams)
+        """Rate [Hz] of each telemetry stream now (0: off)."""
         self.offboard_min_stream = float(offboard_min_stream)
         self.offboard_loss_timeout = float(offboard_loss_timeout)
         self.loss_action = loss_action
@@ -140,7 +161,7 @@ class Px4Endpoint:
         self._mode_since = 0.0
         self._still_since: float | None = None
         self._next_heartbeat: float | None = None
-        self._next_telemetry = 0
+        self._next_sample = dict.fromkeys(PX4_STREAMS, 0)   # next grid index of each stream
 
     # -- state ------------------------------------------------------------------------------
     @property
@@ -257,6 +278,8 @@ class Px4Endpoint:
         R = mavlink
         if cmd == R.MAV_CMD_DO_SET_MODE:
             result = self._do_set_mode(now, msg)
+        elif cmd == R.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_interval(now, msg)
         elif cmd == R.MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm_disarm(now, msg)
         elif cmd == R.MAV_CMD_NAV_LAND:
@@ -286,6 +309,24 @@ class Px4Endpoint:
             return R.MAV_RESULT_DENIED          # a PX4 mode this endpoint does not fly
         self._set_mode(now, mode)
         return R.MAV_RESULT_ACCEPTED
+
+    def _set_interval(self, now: float, msg) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval [us] (-1 off,
+        0 the default); PX4's caps apply."""
+        kind = mavlink.mavlink_map.get(int(msg.param1))
+        name = kind.msgname if kind is not None else None
+        if name not in PX4_STREAMS:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        interval = float(msg.param2)
+        if interval < 0.0:
+            hz = 0.0
+        elif interval == 0.0:
+            hz = self.default_streams.get(name, 0.0)
+        else:
+            hz = min(1e6 / interval, MAX_RATES.get(name, MAX_RATE))
+        self.streams[name] = hz
+        self._next_sample[name] = math.ceil(now * hz - 1e-6) if hz > 0.0 else 0
+        return mavlink.MAV_RESULT_ACCEPTED
 
     def _arm_disarm(self, now: float, msg) -> int:
         R = mavlink
@@ -389,30 +430,47 @@ class Px4Endpoint:
         status = R.MAV_STATE_ACTIVE if self.armed else R.MAV_STATE_STANDBY
         self.conn.mav.heartbeat_send(R.MAV_TYPE_QUADROTOR, R.MAV_AUTOPILOT_PX4, self.base_mode,
                                      self.custom_mode, status)
-        landed = (R.MAV_LANDED_STATE_ON_GROUND if self.landed else
-                  R.MAV_LANDED_STATE_LANDING if self.mode == 'AUTO.LAND' else
-                  R.MAV_LANDED_STATE_IN_AIR)
-        self.conn.mav.extended_sys_state_send(R.MAV_VTOL_STATE_UNDEFINED, landed)
 
     def send_statustext(self, severity: int, text: str) -> None:
         self.conn.mav.statustext_send(severity, text.encode()[:50])
 
     def telemetry_due(self, now: float) -> bool:
-        return now * self.telemetry_rate + 1e-6 >= self._next_telemetry
+        """Some stream has a sample due at `now`."""
+        return any(hz > 0.0 and now * hz + 1e-6 >= self._next_sample[name]
+                   for name, hz in self.streams.items())
 
     def send_telemetry(self, now: float, uav, force: bool = False) -> bool:
-        """ATTITUDE_QUATERNION and LOCAL_POSITION_NED of `uav` (UavTruth) when due on the
-        `telemetry_rate` grid of `now` (or `force`); returns whether they were sent."""
-        if not (force or self.telemetry_due(now)):
+        """Every stream due at `now` on its own rate grid (or all that are on, with `force`)
+        with the state of `uav` (UavTruth); returns whether anything was sent."""
+        due = [name for name, hz in self.streams.items() if hz > 0.0
+               and (force or now * hz + 1e-6 >= self._next_sample[name])]
+        if not due:
             return False
-        self._next_telemetry = math.floor(now * self.telemetry_rate + 1e-6) + 1
-        ms = time_boot_ms(now)
+        for name in due:
+            self._next_sample[name] = math.floor(now * self.streams[name] + 1e-6) + 1
+        ms, R = time_boot_ms(now), mavlink
         q = attitude_flu_enu_to_frd_ned(uav.q_W_A)
         w = flu_to_frd(uav.omega_A)
         p, v = enu_to_ned(uav.p_W_A), enu_to_ned(uav.v_W_A)
         mav = self.conn.mav
-        mav.attitude_quaternion_send(ms, *map(float, q), *map(float, w))
-        mav.local_position_ned_send(ms, *map(float, p), *map(float, v))
+        for name in due:
+            if name == 'ATTITUDE':
+                roll, pitch, yaw = rot_to_rpy(quat_to_rot(q))
+                mav.attitude_send(ms, float(roll), float(pitch), float(yaw), *map(float, w))
+            elif name == 'ATTITUDE_QUATERNION':
+                mav.attitude_quaternion_send(ms, *map(float, q), *map(float, w))
+            elif name == 'LOCAL_POSITION_NED':
+                mav.local_position_ned_send(ms, *map(float, p), *map(float, v))
+            elif name == 'ODOMETRY':
+                mav.odometry_send(round(max(now, 0.0) * 1e6), R.MAV_FRAME_LOCAL_NED,
+                                  R.MAV_FRAME_LOCAL_NED, *map(float, p), list(map(float, q)),
+                                  *map(float, v), *map(float, w), NAN_COVARIANCE,
+                                  NAN_COVARIANCE, 0, R.MAV_ESTIMATOR_TYPE_AUTOPILOT, 100)
+            else:                                   # EXTENDED_SYS_STATE
+                landed = (R.MAV_LANDED_STATE_ON_GROUND if self.landed else
+                          R.MAV_LANDED_STATE_LANDING if self.mode == 'AUTO.LAND' else
+                          R.MAV_LANDED_STATE_IN_AIR)
+                mav.extended_sys_state_send(R.MAV_VTOL_STATE_UNDEFINED, landed)
         return True
 
     def close(self) -> None:
@@ -424,4 +482,5 @@ def time_boot_ms(now: float) -> int:
     return max(0, round(now * 1e3)) & 0xFFFFFFFF
 
 
-__all__ = ['LOSS_ACTIONS', 'MODES', 'HoldGains', 'Px4Endpoint', 'time_boot_ms']
+__all__ = ['LOSS_ACTIONS', 'MAX_RATES', 'MODES', 'PX4_STREAMS', 'HoldGains', 'Px4Endpoint',
+           'time_boot_ms']

@@ -90,8 +90,16 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class UavConfig:
-    """UAV model: mass-normalized thrust and body rates through first-order lags."""
-    tau_rate: float = param(0.03, 0.0, 1.0, 's', 'body-rate lag (0: ideal)')
+    """UAV model: mass-normalized thrust through a first-order lag; body rates through the
+    autopilot's closed rate loop, first or second order per axis."""
+    tau_rate: float = param(0.03, 0.0, 1.0, 's', 'body-rate lag of a first-order rate loop '
+                                                  '(0: ideal)')
+    rate_wn: V3 = param((0.0, 0.0, 0.0), 0.0, 500.0, 'rad/s',
+                        'natural frequency of a second-order rate loop per body axis (x, y, z; '
+                        'what PX4\'s rate PID, the motors and the inertia give); 0: that axis '
+                        'is first order with tau_rate')
+    rate_zeta: V3 = param((0.7, 0.7, 0.7), 0.05, 5.0, '',
+                          'damping ratio of the second-order rate loop per body axis')
     tau_thrust: float = param(0.04, 0.0, 1.0, 's', 'thrust lag (0: ideal)')
     drag: float = param(0.1, 0.0, 5.0, '1/s', 'linear drag on the world velocity (still air)')
     thrust_min: float = param(0.0, 0.0, 100.0, 'm/s^2', 'actuator saturation, lower')
@@ -110,6 +118,9 @@ class UavConfig:
             if 0.0 < tau * self.physics_rate < 1.0:
                 raise ValueError(f'{name} {tau} s is shorter than one physics step; '
                                  'use 0 for an ideal actuator or raise physics_rate')
+        if max(self.rate_wn) > 0.2 * self.physics_rate:
+            raise ValueError(f'rate_wn {self.rate_wn}: above 0.2 x physics_rate; raise '
+                             'physics_rate')
 
 
 @dataclass(frozen=True)

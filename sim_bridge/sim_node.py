@@ -23,9 +23,10 @@ UAV link (`uav_link`):
   mavlink  the simulated UAV sits behind a PX4-like MAVLink endpoint
            (`sim_bridge.px4_endpoint.Px4Endpoint`, docs/px4_endpoint.md) at `mavlink_url`: it
            starts armed in AUTO.LOITER (holding its initial position), takes SET_ATTITUDE_TARGET
-           body rates + normalized thrust, switches to OFFBOARD when asked and sends HEARTBEAT,
-           ATTITUDE_QUATERNION and LOCAL_POSITION_NED (at `mavlink_telemetry_rate` of simulated
-           time, time_boot_ms = simulated time). It is polled every 2 ms of wall time. Lockstep
+           body rates + normalized thrust, switches to OFFBOARD when asked and streams
+           telemetry as PX4's onboard link does (its default rates, changed by
+           MAV_CMD_SET_MESSAGE_INTERVAL; on the simulated time grid, time_boot_ms = simulated
+           time). It is polled every 2 ms of wall time. Lockstep
            advances one period per SET_ATTITUDE_TARGET stamped (time_boot_ms) at or after the
            awaited time (0.5 ms tolerance), in any mode: before OFFBOARD the endpoint flies its
            hold controller, but the stream still paces the simulation. The graph is ready when
@@ -38,8 +39,11 @@ UAV link (`uav_link`):
            1.1-1.2) at its own stamp (the autopilot's sample time, mapped to this clock by
            the bridge), with the UGV truth of that time: the relative state is as old as the
            odometry, and the controller sees that age; /sim/uav/odom republishes it. Real time
-           only; the graph is ready once odometry has arrived. The simulator's own UAV is
-           still integrated but not used.
+           on the system clock only (an autopilot flies in real time: a simulated clock that
+           slips when the machine is busy would stall the controller while the UAV flies on):
+           every stamp, /clock included, is the ROS system time, scenario time 0 at the start,
+           and the simulation never slips behind it. The graph is ready once odometry has
+           arrived. The simulator's own UAV is still integrated but not used.
 """
 from __future__ import annotations
 
@@ -141,10 +145,10 @@ class SimNode(DiagnosedNode):
                                 'ros (/uav/cmd/rate_thrust), mavlink (a PX4-like endpoint) or '
                                 'external (UGV only; the UAV from /uav/mavlink/odom)',
                                 choices=UAV_LINKS, read_only=True)
-        if self.uav_link == 'external' and self.mode != 'realtime':
+        if self.uav_link == 'external' and (self.mode != 'realtime' or self.rt_factor != 1.0):
             raise StartupError('parameter uav_link: external takes the UAV from '
-                               '/uav/mavlink/odom as it flies and cannot be lockstepped; set '
-                               'mode:=realtime')
+                               '/uav/mavlink/odom as it flies and cannot be lockstepped or '
+                               'slowed; set mode:=realtime and realtime_factor:=1.0')
         mav = {
             'url': declare(self, 'mavlink_url', 'udpout:127.0.0.1:14540',
                            'mavlink: the endpoint\'s connection (PX4 SITL sends to the '
@@ -155,9 +159,6 @@ class SimNode(DiagnosedNode):
             'key': declare(self, 'mavlink_signing_key_file', '',
                            'mavlink: MAVLink 2 signing key file (empty: no signing)',
                            read_only=True),
-            'rate': declare(self, 'mavlink_telemetry_rate', 50.0,
-                            'mavlink: ATTITUDE_QUATERNION and LOCAL_POSITION_NED rate (simulated '
-                            'time)', lo=1.0, hi=1000.0, unit='Hz', read_only=True),
             'loss': declare(self, 'offboard_loss_timeout', 0.5,
                             'mavlink: offboard loss after this long without a setpoint '
                             '(COM_OF_LOSS_T)', lo=0.05, hi=60.0, unit='s', read_only=True),
@@ -207,6 +208,7 @@ class SimNode(DiagnosedNode):
         self._wall0 = self._start_wall = 0.0   # real-time anchor (slips when behind); start
         self._next_truth = 0
         self._next_clock = 0
+        self._origin = 0.0       # stamp of scenario time 0: the system time at the start (external)
         self._end_wall: float | None = None
         self._period_wall: list[float] = []
 
@@ -254,7 +256,7 @@ class SimNode(DiagnosedNode):
                 raise StartupError(f'parameter mavlink_signing_key_file: {exc}') from None
         try:
             return Px4Endpoint(mav['url'], signing_key=key, hover_throttle=mav['hover'],
-                               telemetry_rate=mav['rate'], offboard_loss_timeout=mav['loss'],
+                               offboard_loss_timeout=mav['loss'],
                                loss_action=mav['action'], start_armed=True,
                                start_mode='AUTO.LOITER')
         except ValueError as exc:
@@ -310,6 +312,8 @@ class SimNode(DiagnosedNode):
     def _start(self) -> None:
         self.state = 'running'
         self._wall0 = self._start_wall = time.monotonic()
+        if self.uav_link == 'external':
+            self._origin = self.get_clock().now().nanoseconds * 1e-9
         self._publish(self.sim.advance(None, 0.0))
         if self.mode == 'lockstep':
             self._await(self.sim.t)
@@ -383,6 +387,7 @@ class SimNode(DiagnosedNode):
             self.get_logger().warning('dropped non-finite UAV odometry',
                                       throttle_duration_sec=5.0)
             return
+        t -= self._origin                 # system time -> scenario time
         fresh = self.uav_external is None or t > self.uav_external[0]
         self.uav_external = (t, p, v, R, omega, rot_to_quat(R))
         self.uav_odoms += 1
@@ -394,12 +399,12 @@ class SimNode(DiagnosedNode):
 
     def _external_relative(self) -> RelativeState:
         """external: the relative-state sample of the latest UAV odometry (eqs. 1.1-1.2) with
-        the UGV truth at its stamp, with the scenario's noise."""
+        the UGV truth at its stamp, with the scenario's noise (stamped in system time)."""
         t, p_W_A, v_W_A, R_W_A, _, _ = self.uav_external
         g = self.sim.ugv.state(t)
         p, v, R_G_A = relative_from_world(g.p_W_G, g.v_W_G, g.R_W_G, g.omega_G, p_W_A, v_W_A,
                                           R_W_A)
-        return self._ext_sensor.measure(t, p, v, rot_to_quat(R_G_A))
+        return self._ext_sensor.measure(t + self._origin, p, v, rot_to_quat(R_G_A))
 
     def _await(self, t: float) -> None:
         self._awaiting = t
@@ -430,13 +435,13 @@ class SimNode(DiagnosedNode):
                 return
         if n > 1:
             self.behind += n - 1
-        if self.sim.t + self.rt_step <= target + _EPS:   # too far behind: slip, do not burst
-            self._wall0 += (target - self.sim.t) / self.rt_factor
+        if self.sim.t + self.rt_step <= target + _EPS and self.uav_link != 'external':
+            self._wall0 += (target - self.sim.t) / self.rt_factor   # too far behind: slip
 
     def _publish_clock(self, t: float) -> None:
         """/clock at t if t is on or past the next control period (once per period)."""
         if t + _EPS >= self._next_clock * self.period:
-            self.pub_clock.publish(Clock(clock=sec_to_stamp(t)))
+            self.pub_clock.publish(Clock(clock=sec_to_stamp(t + self._origin)))
             self._next_clock = math.floor(t / self.period + 1e-6) + 1
 
     def _publish(self, msgs) -> None:
@@ -449,6 +454,8 @@ class SimNode(DiagnosedNode):
         self._publish_clock(t)
         for m in msgs:
             if isinstance(m, ImuSample):
+                if self._origin:
+                    m = ImuSample(m.t + self._origin, m.gyro, m.accel)
                 self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
                 continue
             if self.uav_link != 'external':       # external: one per odometry message
@@ -466,15 +473,16 @@ class SimNode(DiagnosedNode):
         tr = self.sim.truth()
         world = self.frames['world']
         g, a = tr.ugv, tr.uav
-        self.pub_ugv.publish(world_odom(tr.t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
+        t = tr.t + self._origin
+        self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
                                         self.frames['ugv']))
         if self.uav_link != 'external':
-            self.pub_uav.publish(world_odom(tr.t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
+            self.pub_uav.publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
                                             self.frames['uav']))
         elif self.uav_external is not None:
             _, p, v, _, omega, q = self.uav_external
-            self.pub_uav.publish(world_odom(tr.t, p, v, q, omega, world, self.frames['uav']))
-        self.pub_accel.publish(platform_truth_msg(tr.t, tr.a_app_G, tr.alpha_G,
+            self.pub_uav.publish(world_odom(t, p, v, q, omega, world, self.frames['uav']))
+        self.pub_accel.publish(platform_truth_msg(t, tr.a_app_G, tr.alpha_G,
                                                   self.frames['ugv']))
 
     # -- diagnostics ------------------------------------------------------------------------

@@ -1,8 +1,7 @@
 """coni-tracker-sitl: a PX4 SITL stand-in, one simulated UAV behind a Px4Endpoint in real time.
 
     coni-tracker-sitl [--url udpout:127.0.0.1:14540] [--hover-throttle 0.5]
-                      [--scenario px4_handover] [--realtime-factor 1] [--telemetry-rate 50]
-                      [--loss-action hold]
+                      [--scenario px4_drive] [--realtime-factor 1] [--loss-action hold]
 
 A standalone process (no ROS) for the hybrid job (`coni-tracker-demo --mavlink URL`) when PX4
 SITL is not available: it integrates one `UavModel` (the scenario's `uav:` section) at its
@@ -11,7 +10,7 @@ z = 0), and puts it behind `Px4Endpoint` on `--url` (by default where PX4 SITL's
 sends: the companion listens with udpin:127.0.0.1:14540). It starts on the ground at its local
 origin (yaw 0, i.e. facing east = the scenario's world frame W), disarmed, in AUTO.LOITER.
 
-    sitl = Sitl(load_scenario('px4_handover').uav, url, hover_throttle=0.45)
+    sitl = Sitl(load_scenario('px4_drive').uav, url, hover_throttle=0.49)
     sitl.advance(now, wall)        # poll the link, integrate up to `now`, send telemetry
     sitl.run(stop)                 # the same on the wall clock until stop() is true
     sitl.close()
@@ -50,7 +49,7 @@ class Sitl:
 
     def __init__(self, uav_cfg, url: str = DEFAULT_URL, *, hover_throttle: float = 0.5,
                  realtime_factor: float = 1.0, loss_action: str = 'hold',
-                 control_rate: float = 250.0, telemetry_rate: float = 50.0, log=None):
+                 control_rate: float = 250.0, log=None):
         if not realtime_factor > 0.0:
             raise ValueError(f'realtime_factor {realtime_factor}: must be positive')
         self.uav = UavModel(uav_cfg, np.zeros(3), np.zeros(3), (1.0, 0.0, 0.0, 0.0),
@@ -60,7 +59,7 @@ class Sitl:
         self.realtime_factor = float(realtime_factor)
         self.endpoint = Px4Endpoint(url, hover_throttle=hover_throttle, start_armed=False,
                                     start_mode='AUTO.LOITER', ground_z=0.0,
-                                    loss_action=loss_action, telemetry_rate=telemetry_rate)
+                                    loss_action=loss_action)
         self.t = 0.0
         self.steps = 0
         self.skipped = 0
@@ -118,15 +117,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--hover-throttle', type=float, default=0.5,
                    help='the vehicle\'s true hover throttle, reported as MPC_THR_HOVER '
                         '(default 0.5)')
-    p.add_argument('--scenario', default='px4_handover',
+    p.add_argument('--scenario', default='px4_drive',
                    help='scenario YAML or shipped name whose uav: section is flown '
-                        '(default px4_handover)')
+                        '(default px4_drive: PX4 SITL\'s SIH quadrotor as measured)')
     p.add_argument('--realtime-factor', type=float, default=1.0,
                    help='simulated seconds per wall second (default 1); match sim_node\'s')
-    p.add_argument('--telemetry-rate', type=float, default=50.0,
-                   help='ATTITUDE_QUATERNION + LOCAL_POSITION_NED rate [Hz] (default 50, about '
-                        'PX4\'s onboard-link default; a companion can ask for more with '
-                        'MAV_CMD_SET_MESSAGE_INTERVAL)')
     p.add_argument('--loss-action', choices=tuple(LOSS_ACTIONS), default='hold',
                    help='offboard-loss failsafe (COM_OBL_RC_ACT): hold or land (default hold)')
     return p
@@ -142,8 +137,6 @@ def main(argv=None) -> int:
             raise ValueError(f'--hover-throttle {args.hover_throttle}: must lie in (0, 1)')
         if not args.realtime_factor > 0.0 or not math.isfinite(args.realtime_factor):
             raise ValueError(f'--realtime-factor {args.realtime_factor}: must be positive')
-        if not 0.0 < args.telemetry_rate <= 1000.0:
-            raise ValueError(f'--telemetry-rate {args.telemetry_rate}: must lie in (0, 1000]')
     except (ConfigError, ValueError) as exc:
         print(f'coni-tracker-sitl: error: {exc}', file=sys.stderr)
         return 2
@@ -159,7 +152,7 @@ def main(argv=None) -> int:
         signal.signal(sig, on_signal)
     sitl = Sitl(cfg, args.url, hover_throttle=args.hover_throttle,
                 realtime_factor=args.realtime_factor, loss_action=args.loss_action,
-                telemetry_rate=args.telemetry_rate, log=log)
+                log=log)
     log(f'{args.url}, hover throttle {args.hover_throttle:g}, physics '
         f'{cfg.physics_rate:g} Hz, realtime factor {args.realtime_factor:g}: on the ground, '
         f'{sitl.endpoint.mode}, disarmed')

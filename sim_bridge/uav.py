@@ -1,13 +1,14 @@
 """The UAV: a rigid body in W driven by collective thrust and body rates (eqs. 1.4-1.5, 1.11).
 
-State: p_W_A, v_W_A, q_W_A ([w, x, y, z], A -> W), actual body rates omega_A (FLU) and actual
-mass-normalized thrust T [m/s^2]. Dynamics:
+State: p_W_A, v_W_A, q_W_A ([w, x, y, z], A -> W), actual body rates omega_A (FLU), their
+rate of change and actual mass-normalized thrust T [m/s^2]. Dynamics:
 
     p' = v
     v' = R_W_A [0, 0, T] + g_W - drag * v          (eq. 1.4 with T_W = R_W_A T_A, eq. 1.5,
                                                      plus linear drag in still air)
     q' = 1/2 q (x) [0, omega_A]
-    omega_A' = (sat(omega_cmd) - omega_A) / tau_rate
+    omega_A' = (sat(omega_cmd) - omega_A) / tau_rate          (first-order rate loop), or per
+    omega_A'' = wn^2 (sat(omega_cmd) - omega_A) - 2 zeta wn omega_A'    axis with rate_wn > 0
     T' = (sat(T_cmd) - T) / tau_thrust
 
 integrated with classical RK4 on plain Python floats (the hot loop of the simulator) and the
@@ -51,8 +52,11 @@ class UavModel:
         q = np.asarray(q_W_A, dtype=float)
         q = q / np.linalg.norm(q)
         self._x = [*map(float, p_W_A), *map(float, v_W_A), *map(float, q),
-                   *map(float, omega_A), float(thrust)]
-        """State [p(3), v(3), q(4), omega(3), T] as floats."""
+                   *map(float, omega_A), float(thrust), 0.0, 0.0, 0.0]
+        """State [p(3), v(3), q(4), omega(3), T, omega'(3)] as floats."""
+        self._second = tuple((float(w) ** 2, 2.0 * float(z) * float(w)) if w > 0.0 else None
+                             for w, z in zip(cfg.rate_wn, cfg.rate_zeta, strict=True))
+        """Per axis (wn^2, 2 zeta wn) of a second-order rate loop, or None (first order)."""
         self._cmd = (float(thrust), *map(float, omega_A))
         self.saturated = False
         """Whether the last command was clipped by the thrust or rate limits."""
@@ -67,12 +71,14 @@ class UavModel:
             r != float(w) for r, w in zip(rates, rates_A, strict=True))
         self._cmd = (t_cmd, *rates)
         if c.tau_rate == 0.0:
-            self._x[10:13] = rates
+            for i, second in enumerate(self._second):
+                if second is None:
+                    self._x[10 + i] = rates[i]
         if c.tau_thrust == 0.0:
             self._x[13] = t_cmd
 
     def _deriv(self, x):
-        vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, T = x[3:]
+        vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, T, ax, ay, az = x[3:]
         tc, wcx, wcy, wcz = self._cmd
         c = self.cfg
         # third column of R_W_A (thrust direction), for a possibly slightly non-unit q
@@ -81,11 +87,16 @@ class UavModel:
         zy = 2.0 * (qy * qz - qw * qx) / n2
         zz = 1.0 - 2.0 * (qx * qx + qy * qy) / n2
         d = c.drag
-        if c.tau_rate > 0.0:
-            k = 1.0 / c.tau_rate
-            dwx, dwy, dwz = k * (wcx - wx), k * (wcy - wy), k * (wcz - wz)
-        else:
-            dwx = dwy = dwz = 0.0
+        k = 1.0 / c.tau_rate if c.tau_rate > 0.0 else 0.0
+        dw, da = [], []
+        for w, wc, a, second in ((wx, wcx, ax, self._second[0]), (wy, wcy, ay, self._second[1]),
+                                 (wz, wcz, az, self._second[2])):
+            if second is None:
+                dw.append(k * (wc - w))
+                da.append(0.0)
+            else:
+                dw.append(a)
+                da.append(second[0] * (wc - w) - second[1] * a)
         dT = (tc - T) / c.tau_thrust if c.tau_thrust > 0.0 else 0.0
         return (vx, vy, vz,
                 T * zx - d * vx, T * zy - d * vy, T * zz - GRAVITY - d * vz,
@@ -93,7 +104,7 @@ class UavModel:
                 0.5 * (qw * wx + qy * wz - qz * wy),
                 0.5 * (qw * wy + qz * wx - qx * wz),
                 0.5 * (qw * wz + qx * wy - qy * wx),
-                dwx, dwy, dwz, dT)
+                dw[0], dw[1], dw[2], dT, da[0], da[1], da[2])
 
     def step(self, h: float) -> None:
         """One classical RK4 step of length h [s], then renormalize q."""
@@ -130,6 +141,7 @@ class UavModel:
         x[3:6] = [0.0, 0.0, 0.0]
         x[6:10] = [math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)]
         x[10:13] = [0.0, 0.0, 0.0]
+        x[14:17] = [0.0, 0.0, 0.0]
         return True
 
     def pose(self):

@@ -52,12 +52,15 @@ def test_true_error_is_measured_against_world_truth():
 
 
 def test_latency_compensation_tolerates_40_ms_that_flips_the_uncompensated_loop():
-    """40 ms loop latency (20 ms measurement age + 20 ms actuation, in the simulator's world
-    truth) on the launch and turns of high_dynamic: uncompensated, the attitude loop acts on a
-    stale attitude and goes bang-bang; with mpc.latency = 0.04 it tracks within a few cm."""
-    sc = load_scenario('high_dynamic', {'duration': 8.0, 'relative.latency': 0.02,
-                                        'uav.command_latency': 0.02})
-    plain = run_closed_loop(sc, ControllerConfig()).metrics
-    comp = run_closed_loop(sc, replace(ControllerConfig(), **{'mpc.latency': 0.04})).metrics
+    """40 ms loop latency in the simulator's world truth on the launch and turns of
+    high_dynamic. An actuation delay the controller is not told of sends the attitude loop
+    bang-bang; with mpc.latency set to it the loop tracks within a few cm. A measurement age
+    needs no setting: it is measured from the relative state's stamp."""
+    act = load_scenario('high_dynamic', {'duration': 8.0, 'uav.command_latency': 0.04})
+    plain = run_closed_loop(act, ControllerConfig()).metrics
+    comp = run_closed_loop(act, replace(ControllerConfig(), **{'mpc.latency': 0.04})).metrics
     assert comp['rmse'] < 0.05 and comp['violations'] < 0.2
     assert plain['rmse'] > 0.1 and plain['violations'] > 0.5
+    age = load_scenario('high_dynamic', {'duration': 8.0, 'relative.latency': 0.04})
+    measured = run_closed_loop(age, ControllerConfig()).metrics
+    assert measured['rmse'] < 0.05 and measured['violations'] < 0.2

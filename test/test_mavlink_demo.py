@@ -27,7 +27,7 @@ def demo(tmp_path_factory):
         [sys.executable, '-m', 'coni_tracker.tools.demo', '--scenario', 'px4_handover',
          '--duration', str(DURATION), '--uav-link', 'mavlink', '--sim-hover-throttle',
          str(HOVER_TRUE), '--bridge-hover-throttle', str(HOVER_ASSUMED), '--out', str(out),
-         '--quiet'], capture_output=True, text=True, timeout=600)
+         '--quiet', '--separate'], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, json.loads(proc.stdout.strip().splitlines()[-1]), \
         json.loads((out / 'recorded.json').read_text())

@@ -426,3 +426,27 @@ def test_an_accepted_engagement_counts_before_the_heartbeat_shows_it(rig_factory
     rig.ap.ack(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_ACCEPTED)
     rig.spin()
     assert not rig.bridge.engaged                              # released on the ACK
+
+
+def test_sample_times_follow_a_node_clock_that_starts_late(rig_factory):
+    """Under use_sim_time the node clock is 0 until /clock arrives, then jumps: the autopilot
+    stamps are mapped on the steady wall clock, so the sample times follow at once."""
+    rig = rig_factory()
+    wall = 500.0
+    rig.ap.heartbeat()
+    time.sleep(0.002)
+    rig.bridge.spin_once(0.0, wall)
+    for k in range(300):                          # 3 s: the node clock is 0 for the first 1 s
+        wall += 0.01
+        now = 0.0 if k < 100 else 40.0 + (k - 100) * 0.01
+        t_ap = 7.0 + 0.01 * k
+        rig.ap.conn.mav.odometry_send(round(t_ap * 1e6), mavlink.MAV_FRAME_LOCAL_NED,
+                                      mavlink.MAV_FRAME_LOCAL_NED, 0, 0, 0, [1, 0, 0, 0],
+                                      0, 0, 0, 0, 0, 0, [float('nan')] * 21,
+                                      [float('nan')] * 21, 0, 0, 100)
+        if k % 100 == 0:
+            rig.ap.heartbeat()
+        time.sleep(0.002)
+        rig.bridge.spin_once(now, wall)
+        if k > 105:
+            assert now - rig.bridge.vehicle.position_t == pytest.approx(0.0, abs=3e-3)

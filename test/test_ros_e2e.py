@@ -44,7 +44,7 @@ def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp('demo')
     proc = subprocess.run(
         [sys.executable, '-m', 'coni_tracker.tools.demo', '--scenario', 'high_dynamic',
-         '--duration', str(DURATION), '--out', str(out), '--quiet'],
+         '--duration', str(DURATION), '--out', str(out), '--quiet', '--separate'],
         capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stderr[-3000:]
     metrics = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -162,11 +162,12 @@ def test_realtime_mode_tracks_when_the_machine_keeps_up(tmp_path):
 
 
 def test_composed_onboard_process_tracks_within_the_bound(tmp_path):
-    """--composed: the three onboard nodes in one process (composed_node --no-sim), lockstep."""
+    """The default deployment: the three onboard nodes in one process (composed_node
+    --no-sim), lockstep."""
     duration = 4.0
     proc = subprocess.run(
         [sys.executable, '-m', 'coni_tracker.tools.demo', '--scenario', 'high_dynamic',
-         '--duration', str(duration), '--out', str(tmp_path), '--quiet', '--composed'],
+         '--duration', str(duration), '--out', str(tmp_path), '--quiet'],
         capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     metrics = json.loads(proc.stdout.strip().splitlines()[-1])

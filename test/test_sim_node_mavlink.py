@@ -72,6 +72,11 @@ class Companion:
             elif kind == 'HEARTBEAT':
                 self.heartbeats.append((px4_mode_name(m.custom_mode), is_armed(m.base_mode)))
         if self.heard and now >= self.next_hb:    # udpin: the endpoint's address is known
+            if self.next_hb == 0.0:               # first: the telemetry at 100 Hz, as asked
+                for msg_id in (R.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                               R.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+                    self.conn.mav.command_long_send(1, 1, R.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                    msg_id, 1e6 / 100, 0, 0, 0, 0, 0)
             self.conn.mav.heartbeat_send(R.MAV_TYPE_ONBOARD_CONTROLLER,
                                          R.MAV_AUTOPILOT_INVALID, 0, 0, R.MAV_STATE_ACTIVE)
             self.next_hb = now + 0.5
@@ -87,7 +92,6 @@ def mavlink_run():
             Parameter('scenario', value='px4_handover'), Parameter('duration', value=DURATION),
             Parameter('uav_link', value='mavlink'),
             Parameter('mavlink_url', value=f'udpout:127.0.0.1:{port}'),
-            Parameter('mavlink_telemetry_rate', value=100.0),
             Parameter('start_delay', value=0.2), Parameter('linger', value=0.1),
             Parameter('lockstep_timeout', value=5.0)])
         graph = Node('graph', context=ctx)
@@ -189,7 +193,7 @@ def test_realtime_mode_flies_the_endpoint_on_the_wall_clock():
     assert status['mode'] == 'AUTO.LOITER' and status['armed']
     assert status['setpoints accepted'] > 10             # the stream arrived meanwhile
     stamps = [ms for ms, _ in companion.telemetry]
-    assert stamps and all(ms % 20 == 0 for ms in stamps)  # the 50 Hz grid of simulated time
+    assert stamps and all(ms % 10 == 0 for ms in stamps)  # the 100 Hz grid asked for (sim time)
     assert z == pytest.approx(1.5, abs=0.05)              # held at the initial position
 
 
@@ -232,10 +236,11 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
         publishing = [False]
         sent = []
 
-        def publish():                    # stamped with the sample time, as the bridge does
-            if publishing[0]:
-                odom.header.stamp = sec_to_stamp(sim.sim.t)
-                sent.append(sim.sim.t)
+        def publish():                    # stamped with the sample time, as the bridge does:
+            if publishing[0]:             # system time (scenario time from the start on)
+                t = sim.get_clock().now().nanoseconds * 1e-9
+                odom.header.stamp = sec_to_stamp(t)
+                sent.append(t)
                 pub.publish(odom)
         fake.create_timer(0.01, publish)
         executor = SingleThreadedExecutor(context=ctx)

@@ -111,10 +111,13 @@ def test_all_paper_scenarios_are_shipped():
 @pytest.mark.parametrize('path', SHIPPED, ids=lambda p: p.stem)
 def test_shipped_scenario_loads_documents_itself_and_simulates(path):
     text = path.read_text()
-    assert text.startswith('#') and 'section' in text.split('\nname:')[0]
+    header = text.split('\nname:')[0]
     sc = load_scenario(path)
-    assert sc.name == path.stem
-    assert sc.duration == 20.0
+    assert text.startswith('#') and sc.name == path.stem
+    if sc.name.startswith('px4_'):               # PX4 SITL runs: the vehicle it measured
+        assert 'PX4' in header
+    else:                                        # the paper's experiments: 20 s each
+        assert 'section' in header and sc.duration == 20.0
     assert from_mapping(to_dict(sc)) == sc           # round trip
     sim = Simulator(sc)
     msgs = sim.advance(None, 0.05)

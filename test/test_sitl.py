@@ -94,16 +94,47 @@ def companion():
     c.close()
 
 
-@pytest.mark.parametrize('rate', [50.0, 125.0])
-def test_telemetry_comes_at_the_configured_rate(rate):
-    c = Companion(telemetry_rate=rate)
+def _stream_rates(c, seconds=2.0):
+    """{message: (count per second, median stamp spacing [ms])} over the next `seconds`."""
+    n = len(c.log)
+    c.advance(c.now + seconds, dt=0.002)         # the process advances every 2 ms too
+    c.read()
+    out = {}
+    for kind in ('ATTITUDE', 'ATTITUDE_QUATERNION', 'LOCAL_POSITION_NED', 'ODOMETRY',
+                 'EXTENDED_SYS_STATE'):
+        msgs = [m for m in c.log[n:] if m.get_type() == kind]
+        stamps = [m.time_usec * 1e-3 if kind == 'ODOMETRY' else getattr(m, 'time_boot_ms', 0)
+                  for m in msgs]
+        out[kind] = (len(msgs) / seconds, float(np.median(np.diff(stamps))) if msgs else None)
+    return out
+
+
+def test_telemetry_streams_as_px4s_onboard_link_and_as_asked():
+    """PX4's defaults (measured on PX4 SITL): ATTITUDE 100 Hz, ATTITUDE_QUATERNION 50,
+    LOCAL_POSITION_NED and ODOMETRY 30, EXTENDED_SYS_STATE 5; MAV_CMD_SET_MESSAGE_INTERVAL
+    changes a rate, -1 turns a stream off, ODOMETRY stops at PX4's 125 Hz."""
+    c = Companion()
     try:
-        c.advance(2.0, dt=0.002)                 # the process advances every 2 ms too
-        c.read()
-        for kind in ('LOCAL_POSITION_NED', 'ATTITUDE_QUATERNION'):
-            stamps = [m.time_boot_ms for m in c.log if m.get_type() == kind]
-            assert len(stamps) == pytest.approx(2.0 * rate, abs=2), kind
-            assert np.median(np.diff(stamps)) == pytest.approx(1e3 / rate, abs=2.0), kind
+        rates = _stream_rates(c)
+        for kind, hz in (('ATTITUDE', 100), ('ATTITUDE_QUATERNION', 50),
+                         ('LOCAL_POSITION_NED', 30), ('ODOMETRY', 30)):
+            assert rates[kind][0] == pytest.approx(hz, abs=1.0), kind
+            assert rates[kind][1] == pytest.approx(1e3 / hz, abs=2.0), kind
+        assert rates['EXTENDED_SYS_STATE'][0] == pytest.approx(5, abs=1.0)
+        for msg_id, interval in ((R.MAVLINK_MSG_ID_ODOMETRY, 1e6 / 100),
+                                 (R.MAVLINK_MSG_ID_ATTITUDE, -1.0),
+                                 (R.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 1e6 / 500)):
+            assert c.command(R.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval) == \
+                R.MAV_RESULT_ACCEPTED
+        assert c.command(R.MAV_CMD_SET_MESSAGE_INTERVAL, R.MAVLINK_MSG_ID_GPS_RAW_INT,
+                         1e4) == R.MAV_RESULT_UNSUPPORTED        # not a stream it has
+        rates = _stream_rates(c)
+        assert rates['ODOMETRY'][0] == pytest.approx(100, abs=1.0)
+        assert rates['ATTITUDE'][0] == 0.0
+        assert rates['LOCAL_POSITION_NED'][0] == pytest.approx(250, abs=2.0)   # PX4's loop
+        assert c.command(R.MAV_CMD_SET_MESSAGE_INTERVAL, R.MAVLINK_MSG_ID_ODOMETRY,
+                         1e6 / 500) == R.MAV_RESULT_ACCEPTED
+        assert _stream_rates(c)['ODOMETRY'][0] == pytest.approx(125, abs=1.0)  # its cap
     finally:
         c.close()
 
@@ -159,7 +190,7 @@ def test_disarmed_it_rests_on_the_ground_and_reports_so(companion):
     att = c.last('ATTITUDE_QUATERNION')
     assert (att.q1, att.q2, att.q3, att.q4) == pytest.approx((0.5 ** 0.5, 0.0, 0.0, 0.5 ** 0.5))
     n_pos = sum(m.get_type() == 'LOCAL_POSITION_NED' for m in c.log)
-    assert n_pos == pytest.approx(50 * 3.0, abs=3)                          # 50 Hz telemetry
+    assert n_pos == pytest.approx(30 * 3.0, abs=3)                # PX4's 30 Hz by default
     assert c.sitl.endpoint.landed and c.sitl.uav.pose()[0][2] == 0.0
 
 

@@ -13,7 +13,9 @@ ODOMETRY (or, from an autopilot without it, LOCAL_POSITION_NED with the latest
 ATTITUDE_QUATERNION), EXTENDED_SYS_STATE (landed), COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER). The
 telemetry it needs it asks for (`stream_rates`, MAV_CMD_SET_MESSAGE_INTERVAL), again while the
 measured rate differs. Vehicle states carry their sample time on the `now` clock, from the
-autopilot's stamps (`AutopilotClock`): their age is measured, not assumed.
+autopilot's stamps: `AutopilotClock` maps them onto the `wall` clock (steady, so the mapping's
+drift model holds), and a sample's time on the `now` clock is `now` less its age on `wall`.
+Their age is measured, not assumed.
 
 Two injected time bases: `now` is the node's clock (simulated time under use_sim_time), on which
 the setpoint stream lives (watchdog, stream duration before OFFBOARD, state stamps); `wall` is a
@@ -284,7 +286,7 @@ class Px4Bridge:
             return
         v = self.vehicle
         v.q_NED_FRD, v.rates_FRD = q, rates
-        v.attitude_t = self.clock.observe(m.time_boot_ms * 1e-3, now)
+        v.attitude_t = self._sample_time(m.time_boot_ms * 1e-3, now, wall)
 
     def _attitude(self, w, x, y, z, m):
         """(unit q, rates) of a message with a quaternion and roll/pitch/yawspeed, or (None,
@@ -307,7 +309,7 @@ class Px4Bridge:
             return
         v = self.vehicle
         v.p_NED, v.v_NED = p, vel
-        v.position_t = self.clock.observe(m.time_boot_ms * 1e-3, now)
+        v.position_t = self._sample_time(m.time_boot_ms * 1e-3, now, wall)
         v.positions += 1
 
     def _on_odometry(self, now: float, wall: float, m) -> None:
@@ -328,8 +330,12 @@ class Px4Bridge:
         v = self.vehicle
         v.odometry = True
         v.p_NED, v.v_NED, v.q_NED_FRD, v.rates_FRD = p, vel, q, rates
-        v.position_t = v.attitude_t = self.clock.observe(m.time_usec * 1e-6, now)
+        v.position_t = v.attitude_t = self._sample_time(m.time_usec * 1e-6, now, wall)
         v.positions += 1
+
+    def _sample_time(self, t_ap: float, now: float, wall: float) -> float:
+        """The sample time on the `now` clock of an autopilot stamp t_ap [s] just received."""
+        return now - (wall - self.clock.observe(t_ap, wall))
 
     def _on_extended_sys_state(self, now: float, wall: float, m) -> None:
         states = (mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_IN_AIR,

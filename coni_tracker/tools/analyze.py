@@ -65,9 +65,9 @@ def _b(values: dict, key: str) -> bool:
     return values.get(key) == 'True'
 
 
-def _by_step(msgs, dt: float) -> dict[int, object]:
-    """Messages keyed by control step index k = round(stamp / dt) (last one wins)."""
-    return {round(cv.stamp_to_sec(m.header.stamp) / dt): m for m in msgs}
+def _by_step(msgs, dt: float, origin: float = 0.0) -> dict[int, object]:
+    """Messages keyed by control step index k = round((stamp - origin) / dt) (last one wins)."""
+    return {round((cv.stamp_to_sec(m.header.stamp) - origin) / dt): m for m in msgs}
 
 
 def _latest_before(stamps: np.ndarray, t: float) -> int:
@@ -95,9 +95,14 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
                                                        scenario.reference.position), float)
     dt = cfg.mpc.dt
     n = round(scenario.duration / dt)
-    ugv, uav = _by_step(msgs[TOPICS['ugv']], dt), _by_step(msgs[TOPICS['uav']], dt)
-    acc = _by_step(msgs[TOPICS['ugv_accel']], dt)
-    status = _by_step(msgs[TOPICS['status']], dt)
+    # stamps are scenario time, or system time from the start on (a real autopilot's run):
+    # the UGV truth's first stamp is scenario time 0
+    origin = min((cv.stamp_to_sec(m.header.stamp) for m in msgs.get(TOPICS['ugv'], [])),
+                 default=0.0)
+    ugv = _by_step(msgs[TOPICS['ugv']], dt, origin)
+    uav = _by_step(msgs[TOPICS['uav']], dt, origin)
+    acc = _by_step(msgs[TOPICS['ugv_accel']], dt, origin)
+    status = _by_step(msgs[TOPICS['status']], dt, origin)
     steps = [k for k in range(n) if k in ugv and k in uav and k in status]
     if not steps:
         raise ValueError('no control step with both truth and MPC status')
@@ -107,16 +112,17 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
     prev = [(tw, accels[cv.stamp_ns(tw.header.stamp)])
             for tw in msgs.get(TOPICS['preview_twist'], [])
             if cv.stamp_ns(tw.header.stamp) in accels]
-    prev_t = np.array([cv.stamp_to_sec(tw.header.stamp) - lead for tw, _ in prev])
+    prev_t = np.array([cv.stamp_to_sec(tw.header.stamp) - lead - origin for tw, _ in prev])
     rel = msgs.get(TOPICS['relative'], [])
-    rel_t = np.array([cv.stamp_to_sec(m.header.stamp) for m in rel])
+    rel_t = np.array([cv.stamp_to_sec(m.header.stamp) - origin for m in rel])
     refs = [m for m in msgs.get(TOPICS['reference'], []) if m.header.frame_id == 'ugv']
-    ref_t = np.array([cv.stamp_to_sec(m.header.stamp) for m in refs])
+    ref_t = np.array([cv.stamp_to_sec(m.header.stamp) - origin for m in refs])
 
     rec = defaultdict(list)
     nan3 = np.full(3, np.nan)
     for k in steps:
         t, p_W_G, v_W_G, R_W_G, omega_G = cv.world_from_odom(ugv[k])
+        t -= origin
         _, p_W_A, v_W_A, R_W_A, _ = cv.world_from_odom(uav[k])
         p_G_A, v_G_A, R_G_A = relative_from_world(p_W_G, v_W_G, R_W_G, omega_G, p_W_A, v_W_A,
                                                   R_W_A)

@@ -3,8 +3,9 @@
     coni-tracker-demo [--scenario FILE] [--duration S] [--out DIR] [--mode lockstep|realtime]
                       [--realtime-factor F] [--uav-link ros|mavlink] [--mavlink URL]
 
-Starts the simulator and the three nodes as separate processes talking over DDS (localhost
-discovery, a random free ROS_DOMAIN_ID), records every topic to DIR/bag with a `BagRecorder`
+Starts the simulator and the three onboard nodes (one process, composed_node --no-sim; three
+with --separate), talking over DDS (localhost discovery, a random free ROS_DOMAIN_ID), records
+every topic to DIR/bag with a `BagRecorder`
 in this process, shows the simulated-time progress, and at the end stops the nodes (SIGINT),
 closes the bag and prints coni-tracker-eval's metrics computed from the bag (plots, metrics.json
 and series.npz in DIR; node logs in DIR/logs; recorder message counts in DIR/recorded.json).
@@ -15,9 +16,10 @@ and adds `mavlink_bridge_node` (the bridge reads MPC_THR_HOVER, enters OFFBOARD 
 `--mavlink URL` flies a real autopilot (PX4 SITL: udpin:127.0.0.1:14540) in hybrid mode: the
 simulator runs only the UGV in real time and takes the UAV from the bridge's odometry. The UAV
 takes off to the reference while the UGV waits (`--takeoff-time`, prepended at rest), flies the
-scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm. `--realtime-factor
-F < 1` is only for a SITL slowed down by the same factor (coni-tracker-sitl --realtime-factor
-F); the bridge's stream rule runs on the simulated clock, as the stand-in's does.
+scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm. An autopilot flies
+in real time: in this mode every node runs on the system clock (no /clock, no lockstep), the
+controller waits for the autopilot to fly its setpoints and takes off (mpc_node `engagement:
+autopilot`), and the loop latency is compensated as measured.
 """
 from __future__ import annotations
 
@@ -38,7 +40,7 @@ from coni_tracker.params import ConfigError
 from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
 
 COMPOSED = 'onboard'
-"""Process name of the three onboard nodes under --composed (its log: logs/onboard.log)."""
+"""Process name of the three onboard nodes in one process (its log: logs/onboard.log)."""
 
 HYBRID_LATENCY = 0.05
 """Loop-latency compensation [s] of the hybrid job unless configured: 50 Hz telemetry, the
@@ -87,9 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--latency', type=float, metavar='S',
                    help='controller.mpc.latency for this run [s] (default: the config\'s; with '
                         f'--mavlink {HYBRID_LATENCY:g} when the config leaves it at 0)')
-    p.add_argument('--composed', action='store_true',
-                   help='run the three onboard nodes in one process (composed_node --no-sim): '
-                        'less CPU, for small machines')
+    p.add_argument('--separate', action='store_true',
+                   help='run the three onboard nodes as three processes (default: one process, '
+                        'composed_node --no-sim, the recommended onboard deployment)')
     p.add_argument('--land-timeout', type=float, default=30.0,
                    help='--mavlink: wall seconds to wait for the disarm after the landing')
     return p
@@ -109,6 +111,7 @@ def demo_params(scenario_arg: str, scenario, args, latency: float | None = None)
     `latency`: the mpc.latency to set, see `loop_latency`)."""
     config_file = str(args.config.resolve()) if args.config else ''
     lockstep = args.mode == 'lockstep'
+    sim_time = not args.mavlink          # a real autopilot flies on the system clock
     ref = scenario.reference
     params = {
         '/**': {'ros__parameters': {
@@ -116,10 +119,10 @@ def demo_params(scenario_arg: str, scenario, args, latency: float | None = None)
             'controller': {'preprocess': {'lever_arm': [float(v) for v in scenario.imu.lever_arm],
                                           'mount_rpy': [float(v) for v in scenario.imu.mount_rpy]}},
         }},
-        'imu_preprocessor': {'ros__parameters': {'use_sim_time': True}},
-        'ukf': {'ros__parameters': {'use_sim_time': True}},
+        'imu_preprocessor': {'ros__parameters': {'use_sim_time': sim_time}},
+        'ukf': {'ros__parameters': {'use_sim_time': sim_time}},
         'mpc': {'ros__parameters': {
-            'use_sim_time': True, 'lockstep': lockstep,
+            'use_sim_time': sim_time, 'lockstep': lockstep,
             'reference_position': [float(v) for v in ref.position],
             'reference_yaw': float(ref.yaw)}},
         'sim': {'ros__parameters': {
@@ -129,7 +132,7 @@ def demo_params(scenario_arg: str, scenario, args, latency: float | None = None)
     }
     if args.mavlink or args.uav_link == 'mavlink':
         params['mpc']['ros__parameters']['engagement'] = 'autopilot'
-        bridge = {'use_sim_time': True, 'auto_offboard': True, 'auto_arm': True}
+        bridge = {'use_sim_time': sim_time, 'auto_offboard': True, 'auto_arm': True}
         sim = params['sim']['ros__parameters']
         if args.mavlink:
             bridge['url'] = args.mavlink
@@ -209,7 +212,7 @@ def main(argv=None) -> int:
     bag = out / 'bag'
     _clean_bag_dir(bag)
     scenario_arg = args.scenario
-    nodes = (COMPOSED,) if args.composed else ONBOARD
+    nodes = ONBOARD if args.separate else (COMPOSED,)
     if args.mavlink or args.uav_link == 'mavlink':
         nodes = (*nodes, 'mavlink_bridge')
     if args.mavlink:
@@ -217,6 +220,10 @@ def main(argv=None) -> int:
             print('coni-tracker-demo: --mavlink flies a real autopilot: real-time mode',
                   file=sys.stderr)
             args.mode = 'realtime'
+        if args.realtime_factor != 1.0:
+            print('coni-tracker-demo: error: --mavlink flies a real autopilot in real time: '
+                  '--realtime-factor must be 1', file=sys.stderr)
+            return 2
         path = out / 'scenario.yaml'
         path.write_text(yaml.safe_dump(with_takeoff(scenario, args.takeoff_time),
                                        sort_keys=False))
@@ -248,10 +255,14 @@ def main(argv=None) -> int:
 
     rclpy.init(domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     recorder = BagRecorder(bag)
-    progress = {'t': 0.0}
-    recorder.create_subscription(Clock, interface.CLOCK,
-                                 lambda m: progress.__setitem__('t', stamp_to_sec(m.clock)),
-                                 interface.CLOCK_SUB_QOS)
+    progress = {'t': 0.0, 'origin': None}
+
+    def on_clock(m) -> None:           # /clock: scenario time (plus the start's system time
+        t = stamp_to_sec(m.clock)      # when the UAV is a real autopilot's)
+        if progress['origin'] is None:
+            progress['origin'] = t if args.mavlink else 0.0
+        progress['t'] = t - progress['origin']
+    recorder.create_subscription(Clock, interface.CLOCK, on_clock, interface.CLOCK_SUB_QOS)
     executor = make_executor()                   # the EventsExecutor: ~6x less CPU per message
     executor.add_node(recorder)
     group = ProcessGroup(log_dir=out / 'logs', new_session=True)
@@ -263,6 +274,7 @@ def main(argv=None) -> int:
     print(f'coni-tracker-demo: {scenario.name}, {scenario.duration:g} s, {args.mode}, '
           f'ROS_DOMAIN_ID={domain}, bag {bag}', file=sys.stderr)
     wall0 = time.monotonic()
+    cpu: dict[str, float] = {}
     status = 'ok'
     try:
         for name in nodes:
@@ -277,21 +289,25 @@ def main(argv=None) -> int:
             if time.monotonic() - wall0 > 60.0:
                 raise RuntimeError('the onboard nodes did not come up within 60 s')
         group.start('sim', ros_args)
+        cpu0, own0, wall_run0 = group.cpu_seconds(), time.process_time(), time.monotonic()
+        cpu_last = dict(cpu0)
         with tqdm(total=round(scenario.duration, 2), unit='sim s', disable=args.quiet,
                   file=sys.stderr, bar_format='{l_bar}{bar}| {n:.2f}/{total:.2f} sim s '
                                               '[{elapsed}<{remaining}]') as bar:
             while group.alive('sim'):
                 spin_for(executor, 0.05)
+                cpu_last.update(group.cpu_seconds())        # the simulator's last sample too
                 bar.update(round(progress['t'] - bar.n, 2))
                 _check_children(group, nodes)
                 if time.monotonic() - wall0 > timeout:
                     raise RuntimeError(f'no end of simulation within {timeout:g} s')
             bar.update(round(scenario.duration - bar.n, 2))
+        cpu = _cpu_fractions(cpu0, cpu_last, time.process_time() - own0,
+                             time.monotonic() - wall_run0)
         if group.poll().get('sim') != 0:
             raise RuntimeError(f'the simulator failed:\n{group.tail("sim")}')
         if args.mavlink:
-            land_and_disarm(recorder, executor,     # a slowed SITL lands slower
-                            args.land_timeout / min(1.0, args.realtime_factor))
+            land_and_disarm(recorder, executor, args.land_timeout)
         end = time.monotonic() + 1.0           # in-flight messages and the last diagnostics
         while time.monotonic() < end:
             spin_for(executor, 0.05)
@@ -313,7 +329,7 @@ def main(argv=None) -> int:
     wall = time.monotonic() - wall0
     (out / 'recorded.json').write_text(json.dumps({'counts': counts, 'exit_codes': codes,
                                                    'domain_id': domain, 'wall_s': wall,
-                                                   'status': status}, indent=2))
+                                                   'cpu': cpu, 'status': status}, indent=2))
     failed = {n: c for n, c in codes.items() if c != 0}
     print(f'coni-tracker-demo: {status}; {sum(counts.values())} messages on {len(counts)} '
           f'topics in {wall:.1f} s wall; node exit codes {codes}', file=sys.stderr)
@@ -326,11 +342,15 @@ def main(argv=None) -> int:
     series, metrics, info = analyze(read_bag(bag))
     metrics['wall_s'] = wall
     metrics['realtime_factor'] = scenario.duration / wall
+    metrics['cpu'] = cpu
     write_outputs(series, metrics, info, out)
     print(f"RMSE {100 * metrics['rmse']:.2f} cm, steady-state {100 * metrics['ss_rmse']:.2f} cm, "
           f"max {100 * metrics['max_error']:.2f} cm, violations "
           f"{100 * metrics['violations']:.1f} %, solve median {metrics['solve_ms']['median']:.2f}"
           f" ms; plots in {out}", file=sys.stderr)
+    if cpu:
+        print('coni-tracker-demo: CPU while the scenario ran (share of one core): ' + ', '.join(
+            f'{name} {100 * share:.0f} %' for name, share in cpu.items()), file=sys.stderr)
     for line in metrics['warnings']:
         print(f'coni-tracker-demo: warning: {line}', file=sys.stderr)
     print(json.dumps(metrics))
@@ -363,6 +383,13 @@ def land_and_disarm(node, executor, timeout: float) -> None:
     if armed['value']:
         raise RuntimeError(f'the autopilot did not land and disarm within {timeout:g} s')
     print('coni-tracker-demo: landed and disarmed', file=sys.stderr)
+
+
+def _cpu_fractions(before: dict, after: dict, own: float, wall: float) -> dict[str, float]:
+    """{process: CPU time / wall time} over the scenario, this process as 'recorder'."""
+    out = {name: (after[name] - before[name]) / wall for name in after if name in before}
+    out['recorder'] = own / wall
+    return out
 
 
 def _check_children(group: ProcessGroup, names) -> None:

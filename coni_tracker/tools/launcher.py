@@ -102,6 +102,19 @@ class ProcessGroup:
     def alive(self, name: str) -> bool:
         return name in self.procs and name not in self.poll()
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """{name: CPU time [s] (user + system) so far} of the running processes (Linux
+        /proc; empty elsewhere)."""
+        tick = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
+        out = {}
+        for p in self.procs.values():
+            try:
+                fields = Path(f'/proc/{p.popen.pid}/stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            out[p.name] = (int(fields[11]) + int(fields[12])) / tick   # utime, stime
+        return out
+
     def stop(self, names=None, timeout: float = 5.0, signalled: bool = False
              ) -> dict[str, int]:
         """SIGINT, then SIGTERM, then SIGKILL (each after `timeout`); returns the exit codes.
