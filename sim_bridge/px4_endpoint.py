@@ -26,6 +26,9 @@ Telemetry streams as PX4's onboard link does (`PX4_STREAMS`, its defaults; measu
 docs/px4_endpoint.md): ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ODOMETRY (pose,
 velocity and rates of one sample) and EXTENDED_SYS_STATE, each on its own rate grid, changed by
 MAV_CMD_SET_MESSAGE_INTERVAL (interval -1: off, 0: default) up to PX4's caps (`MAX_RATES`).
+HIL_STATE_QUATERNION, the simulated vehicle's truth as PX4 SITL with SIH sends it when asked
+(off by default; no timestamp; position as latitude and longitude around `ORIGIN`), and
+GPS_GLOBAL_ORIGIN on MAV_CMD_REQUEST_MESSAGE complete it.
 """
 from __future__ import annotations
 
@@ -45,6 +48,7 @@ from coni_tracker.frames import (
     yaw_of,
 )
 from coni_tracker.mapping import desired_attitude
+from coni_tracker.px4.geo import global_position
 from coni_tracker.px4.mav import (
     AUTO_LAND,
     AUTO_LOITER,
@@ -76,13 +80,15 @@ MODES = {'POSCTL': (MAIN_POSCTL, 0), 'OFFBOARD': (MAIN_OFFBOARD, 0),
 LOSS_ACTIONS = {'hold': 'AUTO.LOITER', 'land': 'AUTO.LAND'}
 HOLD_MODES = ('POSCTL', 'AUTO.LOITER')
 PX4_STREAMS = {'ATTITUDE': 100.0, 'ATTITUDE_QUATERNION': 50.0, 'LOCAL_POSITION_NED': 30.0,
-               'ODOMETRY': 30.0, 'EXTENDED_SYS_STATE': 5.0}
+               'ODOMETRY': 30.0, 'EXTENDED_SYS_STATE': 5.0, 'HIL_STATE_QUATERNION': 0.0}
 """Default rates [Hz] of PX4's onboard MAVLink link (MAVLINK_MODE_ONBOARD) for the streams
 emulated here."""
 MAX_RATES = {'ODOMETRY': 125.0}
 """PX4 SITL serves ODOMETRY at its estimator's output rate at most (125 Hz measured) ..."""
 MAX_RATE = 250.0
 """... and any other stream at its 250 Hz loop at most."""
+ORIGIN = (47.397742, 8.545594, 488.0)
+"""The local frame's GPS origin (lat, lon [deg], alt [m]): PX4 SITL's default home."""
 NAN_COVARIANCE = [float('nan')] * 21
 MAX_MESSAGES_PER_POLL = 10000
 """A flood cannot keep `poll` from returning."""
@@ -280,6 +286,12 @@ class Px4Endpoint:
             result = self._do_set_mode(now, msg)
         elif cmd == R.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._set_interval(now, msg)
+        elif cmd == R.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == \
+                R.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
+            lat, lon, alt = ORIGIN
+            self.conn.mav.gps_global_origin_send(round(lat * 1e7), round(lon * 1e7),
+                                                 round(alt * 1e3), round(max(now, 0.0) * 1e6))
+            result = R.MAV_RESULT_ACCEPTED
         elif cmd == R.MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm_disarm(now, msg)
         elif cmd == R.MAV_CMD_NAV_LAND:
@@ -461,6 +473,12 @@ class Px4Endpoint:
                 mav.attitude_quaternion_send(ms, *map(float, q), *map(float, w))
             elif name == 'LOCAL_POSITION_NED':
                 mav.local_position_ned_send(ms, *map(float, p), *map(float, v))
+            elif name == 'HIL_STATE_QUATERNION':
+                lat, lon, alt = global_position(*p, ORIGIN)
+                cm = [max(-32768, min(32767, round(100.0 * float(x)))) for x in v]
+                mav.hil_state_quaternion_send(0, list(map(float, q)), *map(float, w),
+                                              round(lat * 1e7), round(lon * 1e7),
+                                              round(alt * 1e3), *cm, 0, 0, 0, 0, 0)
             elif name == 'ODOMETRY':
                 mav.odometry_send(round(max(now, 0.0) * 1e6), R.MAV_FRAME_LOCAL_NED,
                                   R.MAV_FRAME_LOCAL_NED, *map(float, p), list(map(float, q)),
@@ -482,5 +500,5 @@ def time_boot_ms(now: float) -> int:
     return max(0, round(now * 1e3)) & 0xFFFFFFFF
 
 
-__all__ = ['LOSS_ACTIONS', 'MAX_RATES', 'MODES', 'PX4_STREAMS', 'HoldGains', 'Px4Endpoint',
-           'time_boot_ms']
+__all__ = ['LOSS_ACTIONS', 'MAX_RATES', 'MODES', 'ORIGIN', 'PX4_STREAMS', 'HoldGains',
+           'Px4Endpoint', 'time_boot_ms']

@@ -35,7 +35,10 @@ UAV link (`uav_link`):
            the UAV's world state comes from /uav/mavlink/odom (nav_msgs/Odometry: pose in the
            autopilot's local frame = the simulation's world W, ENU; twist in the body frame
            FLU, REP-105, as `world_odom` writes it), e.g. PX4 SITL or a real UAV through the
-           MAVLink bridge. Each odometry message gives one relative-state sample (eqs.
+           MAVLink bridge, or, once it arrives, from /uav/mavlink/ground_truth (a simulated
+           autopilot's own truth, e.g. PX4 SITL's SIH: the autopilot's estimate is then what
+           it flies on, not what the relative sensor sees). Each message gives one
+           relative-state sample (eqs.
            1.1-1.2) at its own stamp (the autopilot's sample time, mapped to this clock by
            the bridge), with the UGV truth of that time: the relative state is as old as the
            odometry, and the controller sees that age; /sim/uav/odom republishes it. Real time
@@ -233,6 +236,9 @@ class SimNode(DiagnosedNode):
             self.sub_uav_odom = self.create_subscription(
                 Odometry, interface.MAVLINK_ODOM, self._on_uav_odom, interface.SENSOR_QOS,
                 fast=True)
+            self.create_subscription(Odometry, interface.MAVLINK_TRUTH, self._on_uav_truth,
+                                     interface.SENSOR_QOS, fast=True)
+        self.uav_source = interface.MAVLINK_ODOM
         self.pub_scenario.publish(String(data=yaml.safe_dump(to_dict(self.scenario),
                                                              sort_keys=False)))
         self._control_timer = self.create_timer(0.05, self._on_control, clock=self._steady)
@@ -375,8 +381,20 @@ class SimNode(DiagnosedNode):
             return self.command
         return self.endpoint.command(self.sim.t, self.sim.uav.truth())
 
+    def _on_uav_truth(self, msg: Odometry) -> None:
+        """external: the UAV's true world state, from the autopilot's simulator."""
+        if self.uav_source != interface.MAVLINK_TRUTH:
+            self.uav_source = interface.MAVLINK_TRUTH
+            self.get_logger().info('the UAV from the autopilot simulator\'s ground truth')
+        self._take_uav(msg)
+
     def _on_uav_odom(self, msg: Odometry) -> None:
-        """external: the UAV's world state (pose in W, twist in the body frame)."""
+        """external: the UAV's world state (pose in W, twist in the body frame), unless its
+        ground truth arrives."""
+        if self.uav_source == interface.MAVLINK_ODOM:
+            self._take_uav(msg)
+
+    def _take_uav(self, msg: Odometry) -> None:
         try:
             t, p, v, R, omega = world_from_odom(msg)
             ok = finite(t, p, v, R, omega)
@@ -508,7 +526,7 @@ class SimNode(DiagnosedNode):
         if self.uav_link == 'external':
             age = time.monotonic() - self._uav_odom_wall if self.uav_odoms else float('inf')
             values.update({'uav odometry received': self.uav_odoms,
-                           'uav odometry age [s]': age})
+                           'uav odometry age [s]': age, 'uav source': self.uav_source})
             stale = self.state == 'running' and age > 0.5
         if self.endpoint is not None:
             values.update({f'px4 {k}': v for k, v in self.endpoint.status().items()})

@@ -46,3 +46,13 @@ def test_a_reboot_restarts_the_estimate():
     assert clock.restarts == 1 and t == pytest.approx(61.0)
     assert clock.offset == pytest.approx(60.5)
     assert REBOOT_JUMP > 0.1
+
+
+def test_the_local_projection_round_trips_and_matches_the_sphere():
+    from coni_tracker.px4.geo import EARTH_RADIUS, global_position, local_ned
+    origin = (47.397742, 8.545594, 488.0)
+    for ned in ((0.0, 0.0, 0.0), (12.3, -45.6, -7.8), (-1500.0, 2500.0, 30.0)):
+        lat, lon, alt = global_position(*ned, origin)
+        assert local_ned(lat, lon, alt, origin) == pytest.approx(ned, abs=1e-6)
+    lat, _, _ = global_position(1000.0, 0.0, 0.0, origin)        # due north: an arc
+    assert np.radians(lat - origin[0]) * EARTH_RADIUS == pytest.approx(1000.0, rel=1e-9)

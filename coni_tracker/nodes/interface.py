@@ -38,6 +38,7 @@ MAVLINK_MODE = '/uav/mavlink/mode'                     # std_msgs/String, latche
 MAVLINK_ARMED = '/uav/mavlink/armed'                   # std_msgs/Bool, latched
 MAVLINK_ENGAGED = '/uav/mavlink/engaged'               # std_msgs/Bool, latched: OFFBOARD + armed
 MAVLINK_LANDED = '/uav/mavlink/landed'                 # std_msgs/Bool, latched (land detector)
+MAVLINK_TRUTH = '/uav/mavlink/ground_truth'            # nav_msgs/Odometry, a simulator's truth
 CLOCK = '/clock'                                       # rosgraph_msgs/Clock
 DIAGNOSTICS = '/diagnostics'                           # diagnostic_msgs/DiagnosticArray ~1 Hz
 

@@ -14,6 +14,9 @@ SET_ATTITUDE_TARGET (`coni_tracker.px4.bridge`). Publishes:
                        armed); what mpc_node's `engagement: autopilot` waits for
   /uav/mavlink/landed  std_msgs/Bool, latched: the autopilot's land detector
                        (EXTENDED_SYS_STATE); not published before it reports
+  /uav/mavlink/ground_truth  nav_msgs/Odometry as /uav/mavlink/odom, from a simulated
+                       autopilot's ground truth (HIL_STATE_QUATERNION, e.g. PX4 SITL with SIH,
+                       when `stream_rates` asks for it); stamped on arrival
   /diagnostics         link state, message counts, forwarded / invalid setpoints, latency
 Services (std_srvs/Trigger; success = the command was sent, the log shows its ACK):
   /uav/mavlink/{offboard,arm,disarm,land,hold}
@@ -105,6 +108,9 @@ class MavlinkBridgeNode(DiagnosedNode):
                                                  interface.LATCHED_QOS)
         self.pub_landed = self.create_publisher(Bool, interface.MAVLINK_LANDED,
                                                 interface.LATCHED_QOS)
+        self.pub_truth = self.create_publisher(Odometry, interface.MAVLINK_TRUTH,
+                                               interface.SENSOR_QOS)
+        self._truth_count = 0
         self.sub = self.create_subscription(TwistStamped, interface.SETPOINT, self._on_setpoint,
                                             interface.COMMAND_QOS, fast=True)
         self.command_services = [self.create_service(Trigger, f'{interface.MAVLINK_NS}/{name}',
@@ -179,11 +185,18 @@ class MavlinkBridgeNode(DiagnosedNode):
             if v.landed is not None:
                 self.pub_landed.publish(Bool(data=v.landed))
         if v.positions != self._odom_count and v.q_NED_FRD is not None:
-            self._odom_count = v.positions          # one Odometry per LOCAL_POSITION_NED
-            self.pub_odom.publish(world_odom(
-                v.position_t, ned_to_enu(v.p_NED), ned_to_enu(v.v_NED),
-                attitude_frd_ned_to_flu_enu(v.q_NED_FRD), frd_to_flu(v.rates_FRD),
-                self.world_frame, self.body_frame))
+            self._odom_count = v.positions          # one Odometry per position sample
+            self.pub_odom.publish(self._odometry(v.position_t, v))
+        tr = b.truth
+        if tr.samples != self._truth_count:
+            self._truth_count = tr.samples
+            self.pub_truth.publish(self._odometry(tr.t, tr))
+
+    def _odometry(self, t: float, state) -> Odometry:
+        """Odometry (ENU pose in `world_frame`, FLU twist) of a NED/FRD state."""
+        return world_odom(t, ned_to_enu(state.p_NED), ned_to_enu(state.v_NED),
+                          attitude_frd_ned_to_flu_enu(state.q_NED_FRD),
+                          frd_to_flu(state.rates_FRD), self.world_frame, self.body_frame)
 
     # -- diagnostics -------------------------------------------------------------------------
     def diagnostics(self):
@@ -203,6 +216,7 @@ class MavlinkBridgeNode(DiagnosedNode):
             'commands sent': s.commands_sent, 'commands refused': s.commands_refused,
             'engaged': b.engaged, 'landed': v.landed if v.landed is not None else 'unknown',
             'odometry source': 'ODOMETRY' if v.odometry else 'LOCAL_POSITION_NED',
+            'ground truth samples': b.truth.samples,
             'stream requests': s.stream_requests,
             **{f'{k} Hz': round(r, 1) for k, r in b.stream_rates.items()},
             'autopilot clock offset s': b.clock.offset if b.clock.offset is not None

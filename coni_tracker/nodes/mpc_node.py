@@ -104,6 +104,10 @@ class MpcNode(DiagnosedNode):
                                         '(wall time)', lo=0.01, hi=60.0, unit='s')
         self.publish_status = declare(self, 'publish_status', True,
                                       'publish the per-step status on /uav/mpc/status')
+        self.body_rates_topic = declare(
+            self, 'body_rates_topic', '', 'nav_msgs/Odometry of the UAV whose twist.angular is '
+            'its measured body rate (FLU), e.g. /uav/mavlink/odom: the online actuation-delay '
+            'estimate (controller.mpc.latency_estimate) fits it; empty: none', read_only=True)
         self.engagement = declare(self, 'engagement', 'none',
                                   'none: fly the MPC from the first tick (every setpoint is '
                                   'flown); autopilot: idle until /uav/mavlink/engaged, then '
@@ -150,6 +154,9 @@ class MpcNode(DiagnosedNode):
                                      interface.SENSOR_QOS, fast=True)
         self.create_subscription(PoseStamped, interface.REFERENCE, self._on_reference,
                                  interface.COMMAND_QOS)
+        if self.body_rates_topic:
+            self.create_subscription(Odometry, self.body_rates_topic, self._on_body_rates,
+                                     interface.SENSOR_QOS, fast=True)
         if self.engagement == 'autopilot':
             self.create_subscription(Bool, interface.MAVLINK_ENGAGED, self._on_engaged,
                                      interface.LATCHED_QOS)
@@ -293,6 +300,10 @@ class MpcNode(DiagnosedNode):
         else:
             self.ref_accepted += 1
             self.p_ref, self.yaw_ref = p, yaw
+
+    def _on_body_rates(self, msg: Odometry) -> None:
+        w = msg.twist.twist.angular
+        self.controller.set_body_rates(stamp_to_sec(msg.header.stamp), (w.x, w.y, w.z))
 
     def _on_engaged(self, msg: Bool) -> None:
         self._on_autopilot(bool(msg.data), self._autopilot[1])
@@ -454,6 +465,8 @@ class MpcNode(DiagnosedNode):
             'rejected platform estimates': self.plat_in.dropped,
             'unpaired platform halves': self.unpaired,
             'references accepted / ignored': f'{self.ref_accepted} / {self.ref_dropped}',
+            'actuation delay ms': 1e3 * self.controller.actuation_delay,
+            'loop latency ms': self.supervisor.report.latency_ms,
             'confidence c_ukf': self.confidence,
         })
         wts = self.supervisor.report.weights

@@ -12,10 +12,13 @@ PX4 stand-in paces its lockstep with it). In: HEARTBEAT (mode, armed, link liven
 ODOMETRY (or, from an autopilot without it, LOCAL_POSITION_NED with the latest
 ATTITUDE_QUATERNION), EXTENDED_SYS_STATE (landed), COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER). The
 telemetry it needs it asks for (`stream_rates`, MAV_CMD_SET_MESSAGE_INTERVAL), again while the
-measured rate differs. Vehicle states carry their sample time on the `now` clock, from the
-autopilot's stamps: `AutopilotClock` maps them onto the `wall` clock (steady, so the mapping's
-drift model holds), and a sample's time on the `now` clock is `now` less its age on `wall`.
-Their age is measured, not assumed.
+measured rate differs. A simulated autopilot's ground truth (PX4 SITL with SIH streams
+HIL_STATE_QUATERNION from its simulator when asked) is taken too, in the autopilot's local NED
+frame around its GPS_GLOBAL_ORIGIN (`geo.py`; the origin is requested while unknown), stamped
+on arrival (it carries no time): `truth`. Vehicle states carry their sample time on the `now`
+clock, from the autopilot's stamps: `AutopilotClock` maps them onto the `wall` clock (steady,
+so the mapping's drift model holds), and a sample's time on the `now` clock is `now` less its
+age on `wall`. Their age is measured, not assumed.
 
 Two injected time bases: `now` is the node's clock (simulated time under use_sim_time), on which
 the setpoint stream lives (watchdog, stream duration before OFFBOARD, state stamps); `wall` is a
@@ -35,6 +38,7 @@ from coni_tracker.frames import GRAVITY, quat_to_rot, rot_to_rpy
 from coni_tracker.px4 import mav
 from coni_tracker.px4.clock import AutopilotClock
 from coni_tracker.px4.config import BridgeConfig, parse_stream_rates
+from coni_tracker.px4.geo import local_ned
 from coni_tracker.px4.thrust import ThrustModel
 
 mavlink = mav.mavlink
@@ -70,6 +74,19 @@ class VehicleState:
     @property
     def offboard(self) -> bool:
         return mav.px4_mode(self.custom_mode)[0] == mav.MAIN_OFFBOARD
+
+
+@dataclass
+class GroundTruth:
+    """A simulated vehicle's true state (HIL_STATE_QUATERNION) in the autopilot's local NED
+    frame, FRD body; None: not heard yet."""
+    origin: tuple[float, float, float] | None = None      # GPS_GLOBAL_ORIGIN lat, lon, alt
+    q_NED_FRD: np.ndarray | None = None
+    rates_FRD: np.ndarray | None = None
+    p_NED: np.ndarray | None = None
+    v_NED: np.ndarray | None = None
+    t: float | None = None                # arrival on the `now` clock
+    samples: int = 0
 
 
 @dataclass
@@ -124,6 +141,9 @@ class Px4Bridge:
         self.hover_from_autopilot: float | None = None
         self.stats = BridgeStats()
         self.vehicle = VehicleState()
+        self.truth = GroundTruth()
+        self._origin_wanted = False
+        self._next_origin_request = -math.inf
         self.link = 'waiting'              # waiting | up | lost
         self.engage = 'off' if not (cfg.auto_offboard or cfg.auto_arm) else 'waiting'
         self.watchdog = 'idle'             # idle (no stream yet) | ok | descend | stopped
@@ -226,6 +246,7 @@ class Px4Bridge:
         if self.link == 'up':
             self._request_hover_param(wall)
             self._check_streams(wall)
+            self._request_origin(wall)
             self._run_command(wall)
             self._run_engage(now, wall)
 
@@ -337,6 +358,34 @@ class Px4Bridge:
         """The sample time on the `now` clock of an autopilot stamp t_ap [s] just received."""
         return now - (wall - self.clock.observe(t_ap, wall))
 
+    def _on_hil_state(self, now: float, wall: float, m) -> None:
+        """HIL_STATE_QUATERNION: lat/lon 1e-7 deg, alt mm, velocity cm/s, NED/FRD."""
+        q, rates = self._attitude(*m.attitude_quaternion, m)
+        tr = self.truth
+        if tr.origin is None:
+            self._origin_wanted = True
+        if q is None or tr.origin is None:
+            return
+        n, e, d = local_ned(m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, tr.origin)
+        tr.p_NED = np.array([n, e, d])
+        tr.v_NED = np.array([m.vx, m.vy, m.vz], dtype=float) * 0.01
+        tr.q_NED_FRD, tr.rates_FRD, tr.t = q, rates, now
+        tr.samples += 1
+
+    def _on_origin(self, now: float, wall: float, m) -> None:
+        self.truth.origin = (m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)
+
+    def _request_origin(self, wall: float) -> None:
+        """GPS_GLOBAL_ORIGIN, while ground truth arrives without it (MAV_CMD_REQUEST_MESSAGE)."""
+        if (self.truth.origin is not None or not self._origin_wanted
+                or wall < self._next_origin_request):
+            return
+        self.conn.mav.command_long_send(self.cfg.target_system, self.cfg.target_component,
+                                        mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                        float(mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN),
+                                        0, 0, 0, 0, 0, 0)
+        self._next_origin_request = wall + 1.0
+
     def _on_extended_sys_state(self, now: float, wall: float, m) -> None:
         states = (mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_IN_AIR,
                   mavlink.MAV_LANDED_STATE_TAKEOFF, mavlink.MAV_LANDED_STATE_LANDING)
@@ -388,6 +437,8 @@ class Px4Bridge:
     _HANDLERS: ClassVar[dict] = {'HEARTBEAT': _on_heartbeat, 'ATTITUDE_QUATERNION': _on_attitude,
                                  'LOCAL_POSITION_NED': _on_local_position,
                                  'ODOMETRY': _on_odometry,
+                                 'HIL_STATE_QUATERNION': _on_hil_state,
+                                 'GPS_GLOBAL_ORIGIN': _on_origin,
                                  'EXTENDED_SYS_STATE': _on_extended_sys_state,
                                  'COMMAND_ACK': _on_ack, 'PARAM_VALUE': _on_param_value}
 

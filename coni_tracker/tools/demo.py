@@ -42,10 +42,9 @@ from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
 COMPOSED = 'onboard'
 """Process name of the three onboard nodes in one process (its log: logs/onboard.log)."""
 
-HYBRID_LATENCY = 0.05
-"""Loop-latency compensation [s] of the hybrid job unless configured: 50 Hz telemetry, the
-bridge, sim_node and the MPC tick add 30-50 ms, and over-compensating by 10-20 ms costs far less
-than under-compensating (docs/design.md, "Loop latency")."""
+PX4_CONFIG = 'px4.yaml'
+"""The controller config (in the package's config/) of --mavlink runs without --config:
+PX4's rate limits, the actuation delay estimated online."""
 
 
 ONBOARD_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface.PREVIEW_TWIST,
@@ -87,8 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--takeoff-time', type=float, default=8.0,
                    help='--mavlink: seconds at rest prepended to the scenario for the take-off')
     p.add_argument('--latency', type=float, metavar='S',
-                   help='controller.mpc.latency for this run [s] (default: the config\'s; with '
-                        f'--mavlink {HYBRID_LATENCY:g} when the config leaves it at 0)')
+                   help='controller.mpc.latency for this run [s], the setpoint-to-actuation '
+                        'delay, fixed (not estimated online); default: the config\'s')
     p.add_argument('--separate', action='store_true',
                    help='run the three onboard nodes as three processes (default: one process, '
                         'composed_node --no-sim, the recommended onboard deployment)')
@@ -97,19 +96,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def loop_latency(args, configured: float) -> float | None:
-    """The mpc.latency this run sets (None: the config's, `configured`, stands)."""
-    if args.latency is not None:
-        return float(args.latency)
-    if not args.mavlink:
-        return None
-    return None if configured > 0.0 else HYBRID_LATENCY
-
-
-def demo_params(scenario_arg: str, scenario, args, latency: float | None = None) -> dict:
-    """The ROS parameters of one demo run (the simulator's geometry for the controller;
-    `latency`: the mpc.latency to set, see `loop_latency`)."""
-    config_file = str(args.config.resolve()) if args.config else ''
+def demo_params(scenario_arg: str, scenario, args) -> dict:
+    """The ROS parameters of one demo run (the simulator's geometry for the controller)."""
+    from coni_tracker.tools.launcher import config_dir
+    config = args.config or (config_dir() / PX4_CONFIG if args.mavlink else None)
+    config_file = str(config.resolve()) if config else ''
     lockstep = args.mode == 'lockstep'
     sim_time = not args.mavlink          # a real autopilot flies on the system clock
     ref = scenario.reference
@@ -131,8 +122,12 @@ def demo_params(scenario_arg: str, scenario, args, latency: float | None = None)
             'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
     }
     if args.mavlink or args.uav_link == 'mavlink':
-        params['mpc']['ros__parameters']['engagement'] = 'autopilot'
-        bridge = {'use_sim_time': sim_time, 'auto_offboard': True, 'auto_arm': True}
+        params['mpc']['ros__parameters'].update(engagement='autopilot',
+                                                body_rates_topic=interface.MAVLINK_ODOM)
+        from coni_tracker.px4.config import BridgeConfig
+        bridge = {'use_sim_time': sim_time, 'auto_offboard': True, 'auto_arm': True,
+                  # a simulated autopilot's truth for the relative sensor (PX4 SITL SIH)
+                  'stream_rates': [*BridgeConfig().stream_rates, 'HIL_STATE_QUATERNION:100']}
         sim = params['sim']['ros__parameters']
         if args.mavlink:
             bridge['url'] = args.mavlink
@@ -147,8 +142,9 @@ def demo_params(scenario_arg: str, scenario, args, latency: float | None = None)
             bridge.update(hover_throttle_source='parameter',
                           hover_throttle=float(args.bridge_hover_throttle))
         params['mavlink_bridge'] = {'ros__parameters': bridge}
-    if latency is not None:
-        params['mpc']['ros__parameters']['controller'] = {'mpc': {'latency': latency}}
+    if args.latency is not None:
+        params['mpc']['ros__parameters']['controller'] = {
+            'mpc': {'latency': float(args.latency), 'latency_estimate': False}}
     return params
 
 
@@ -198,10 +194,9 @@ def main(argv=None) -> int:
     try:
         overrides = {'duration': args.duration} if args.duration else None
         scenario = load_scenario(args.scenario, overrides)
-        configured_latency = 0.0
         if args.config:
             from coni_tracker.config import load_controller_config
-            configured_latency = load_controller_config(args.config).mpc.latency
+            load_controller_config(args.config)          # a bad file: one line, exit 2
         if args.latency is not None and not 0.0 <= args.latency <= 0.2:
             raise ConfigError(f'--latency {args.latency}: must lie in [0, 0.2] s')
     except ConfigError as exc:
@@ -228,13 +223,12 @@ def main(argv=None) -> int:
         path.write_text(yaml.safe_dump(with_takeoff(scenario, args.takeoff_time),
                                        sort_keys=False))
         scenario, scenario_arg = load_scenario(path), str(path.resolve())
-    latency = loop_latency(args, configured_latency)
     params_path = out / 'params.yaml'
-    params_path.write_text(yaml.safe_dump(demo_params(scenario_arg, scenario, args, latency),
-                                          sort_keys=False))
-    if latency is not None:
-        print(f'coni-tracker-demo: loop-latency compensation controller.mpc.latency = '
-              f'{latency:g} s', file=sys.stderr)
+    params = demo_params(scenario_arg, scenario, args)
+    params_path.write_text(yaml.safe_dump(params, sort_keys=False))
+    config_file = params['/**']['ros__parameters']['config_file']
+    if config_file:
+        print(f'coni-tracker-demo: controller config {config_file}', file=sys.stderr)
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     domain = pick_domain(args.domain_id)
