@@ -282,15 +282,17 @@ def test_the_process_runs_on_the_wall_clock_prints_mode_changes_and_exits_on_sig
             conn.mav.set_attitude_target_send(0, 1, 1, 128, (1.0, 0.0, 0.0, 0.0),
                                               0.0, 0.0, 0.0, 0.3)
             time.sleep(0.02)
+            while conn.recv_msg() is not None:         # read on, as a companion does: a
+                pass                                   # socket left unread drops datagrams
         conn.mav.command_long_send(1, 1, R.MAV_CMD_DO_SET_MODE, 0,
                                    R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAIN_OFFBOARD,
                                    0, 0, 0, 0, 0)
         ack = conn.recv_match(type='COMMAND_ACK', blocking=True, timeout=2.0)
         assert ack is not None and ack.result == R.MAV_RESULT_ACCEPTED
-        time.sleep(1.0)         # no more setpoints: offboard loss after 0.5 s -> AUTO.LOITER
-        pos = None
-        while (m := conn.recv_match(type='LOCAL_POSITION_NED', blocking=False)) is not None:
-            pos = m
+        pos, quiet = None, time.monotonic() + 1.0
+        while time.monotonic() < quiet:  # no more setpoints: offboard loss -> AUTO.LOITER
+            m = conn.recv_match(type='LOCAL_POSITION_NED', blocking=True, timeout=0.05)
+            pos = m or pos
         elapsed = time.monotonic() - t_first
         # time_boot_ms runs with the wall clock (a little latency)
         assert (pos.time_boot_ms - first.time_boot_ms) * 1e-3 == pytest.approx(elapsed, abs=0.1)
