@@ -29,15 +29,17 @@ MIN_EXCITATION = 0.05
 """[rad/s] standard deviation of the commanded roll and pitch rates a fit needs."""
 MIN_R2 = 0.8
 """Share of the measured rates' variance a fit must explain to be taken."""
-TAU_GRID = np.geomspace(0.005, 0.4, 40)
-"""[s] the time constants tried."""
+TAU_GRID = np.geomspace(0.005, 0.4, 24)
+"""[s] the time constants tried (9 % apart)."""
+WARM_UP = 1.0
+"""[s] of commands filtered before the window, so that the model's state has settled."""
 
 
 class ActuationEstimator:
     """The mean delay of the body-rate response (see the module docstring); `delay` [s] is
     None until the first accepted fit."""
 
-    def __init__(self, dt: float, window: float = 4.0, period: float = 1.0,
+    def __init__(self, dt: float, window: float = 4.0, period: float = 2.0,
                  max_delay: float = 0.15, gain: float = 0.3):
         self.dt, self.window, self.period, self.gain = dt, window, period, gain
         self.n_max = max(1, round(max_delay / dt))
@@ -87,29 +89,46 @@ class ActuationEstimator:
         meas = np.array(self._measured)
         t_end = min(cmd[-1, 0], meas[-1, 0])
         grid = np.arange(t_end - self.window, t_end, self.dt)
-        if grid[0] < max(cmd[0, 0] + self.n_max * self.dt, meas[0, 0]):
+        lead = self.n_max + round(WARM_UP / self.dt)     # the filters settle before the window
+        if grid[0] - lead * self.dt < cmd[0, 0] or grid[0] < meas[0, 0]:
             return None
-        # commands hold until the next one; measurements are interpolated
-        index = np.searchsorted(cmd[:, 0], grid + 1e-9, side='right') - 1
-        lagged = np.stack([cmd[np.maximum(index - n, 0), 1:] for n in range(self.n_max + 1)])
+        # commands hold until the next one, on the grid from `lead` periods before the window
+        full = np.concatenate([grid[0] + self.dt * np.arange(-lead, 0), grid])
+        index = np.searchsorted(cmd[:, 0], full + 1e-9, side='right') - 1
+        c = cmd[np.maximum(index, 0), 1:]
+        if c[lead:].std(axis=0).min() < MIN_EXCITATION:
+            return None
         w = np.stack([np.interp(grid, meas[:, 0], meas[:, i]) for i in (1, 2)], axis=1)
-        if lagged[0].std(axis=0).min() < MIN_EXCITATION:
-            return None
-        w0 = w[0]
-        best = None
-        for tau in TAU_GRID:
+        w_var = float(np.sum((w - w.mean(axis=0)) ** 2))
+        w_sq = np.sum(w * w, axis=0)
+
+        def residuals(tau: float) -> np.ndarray:
+            """Least residual per dead time n (n_max + 1,), the gain fitted per axis: the
+            response to commands delayed by n is the undelayed response, delayed by n."""
             a = math.exp(-self.dt / tau)
-            # (n, k, axis): the unit-gain response to each dead time's commands, from rest
-            y = lfilter([0.0, 1.0 - a], [1.0, -a], lagged, axis=1)
-            decay = a ** np.arange(len(grid))[:, None] * w0          # the initial rates' decay
-            target = w - decay
-            g = (np.sum(y * target, axis=1) / np.maximum(np.sum(y * y, axis=1), 1e-12))
-            residual = np.sum((target[None] - g[:, None, :] * y) ** 2, axis=(1, 2))
-            n = int(np.argmin(residual))
-            if best is None or residual[n] < best[0]:
-                best = (float(residual[n]), n, tau)
+            y = lfilter([0.0, 1.0 - a], [1.0, -a], c, axis=0)          # (lead + k, axis)
+            total = np.zeros(self.n_max + 1)
+            for i in (0, 1):
+                yw = np.correlate(y[:, i], w[:, i], mode='valid')[::-1]    # shift 0..lead
+                cum = np.concatenate([[0.0], np.cumsum(y[:, i] ** 2)])
+                s = lead - np.arange(self.n_max + 1)                    # window starts
+                yy = cum[s + len(grid)] - cum[s]
+                total += w_sq[i] - yw[:self.n_max + 1] ** 2 / np.maximum(yy, 1e-12)
+            return total
+
+        best = None
+        coarse = TAU_GRID[::3]
+        for taus in (coarse, None):
+            if taus is None:                        # refine around the coarse optimum
+                k = int(np.searchsorted(TAU_GRID, best[2]))
+                taus = TAU_GRID[max(k - 2, 0):k + 3]
+            for tau in taus:
+                res = residuals(float(tau))
+                n = int(np.argmin(res))
+                if best is None or res[n] < best[0]:
+                    best = (float(res[n]), n, float(tau))
         residual, n, tau = best
-        r2 = 1.0 - residual / float(np.sum((w - w.mean(axis=0)) ** 2))
+        r2 = 1.0 - residual / w_var
         return (n, tau, r2) if r2 >= MIN_R2 else None
 
 

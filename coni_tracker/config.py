@@ -206,7 +206,8 @@ class MpcConfig:
     latency_estimate: bool = param(False, doc='estimate the setpoint-to-actuation delay online '
                                               'from the commanded and the measured body rates '
                                               '(coni_tracker/actuation.py) and cap the '
-                                              'roll/pitch attitude gain at 0.4 / delay')
+                                              'roll/pitch attitude gain at 0.4 / delay (from '
+                                              'latency until the first estimate)')
     direct_solve: bool = param(True, doc='when the unconstrained optimum (one Cholesky solve) '
                                          'satisfies every constraint it is the QP\'s exact '
                                          'solution and OSQP is skipped; off: OSQP every step')
@@ -236,7 +237,9 @@ class RelativeFilterConfig:
     noise_tau_s: float = param(2.0, 0.05, 100.0, 's', 'time constant of the noise estimate')
     disturbance: bool = param(True, doc='estimate a residual acceleration d (offset-free MPC): '
                                          'model errors, drag, thrust lag')
-    q_dist: float = param(0.02, 1e-9, 10.0, 'm/s^2', 'random-walk std of d per step')
+    q_dist: float = param(0.1, 1e-9, 10.0, 'm/s^2',
+                          'random-walk std of d per step: how fast the residual follows a '
+                          'changing drag on the world velocity when the UGV accelerates')
     d_max: float = param(3.0, 0.0, 50.0, 'm/s^2', 'bound on |d| per axis')
 
 

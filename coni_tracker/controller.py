@@ -240,7 +240,7 @@ class CgsMpcController:
         x_now, R_now = self.latency.predict(x, R_G_A, qp.A[0], qp.B[0], qp.B[0] @ g,
                                             est.omega_G, n)
         sol = self.mpc.finish(qp, x_now, g, tighten)
-        if self.actuation is not None and self.actuation.delay is not None:
+        if self.actuation is not None:         # the estimate's, or mpc.latency until then
             self.mapper.limit_attitude_gain(ATTITUDE_MARGIN / max(delay, cfg.mpc.dt))
         mapped = self.mapper.map(t, sol.u0, sol.u1, R_now, est.omega_G, self.yaw_ref)
         sp = mapped.setpoint

@@ -6,6 +6,8 @@ and bodies are FLU (REP-103). NED/FRD appear only at the MAVLink edge.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -105,6 +107,21 @@ def rot_to_quat(r) -> np.ndarray:
         q = np.array([(r10 - r01) / t, (r02 + r20) / t, (r12 + r21) / t, 0.25 * t])
     q /= np.linalg.norm(q)
     return -q if q[0] < 0.0 else q
+
+
+def rotvec_to_rot(v) -> np.ndarray:
+    """Rotation matrix exp([v x]) of one rotation vector v (3,) [rad] (Rodrigues' formula), in
+    scalar arithmetic: the per-step paths call it for single vectors."""
+    x, y, z = (float(c) for c in v)
+    t2 = x * x + y * y + z * z
+    if t2 < 1e-12:                       # second order: sin t / t ~ 1, (1 - cos t) / t^2 ~ 1/2
+        a, b = 1.0 - t2 / 6.0, 0.5 - t2 / 24.0
+    else:
+        t = math.sqrt(t2)
+        a, b = math.sin(t) / t, (1.0 - math.cos(t)) / t2
+    return np.array([[1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
+                     [b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x],
+                     [b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)]])
 
 
 def quat_multiply(a, b) -> np.ndarray:

@@ -23,8 +23,8 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from coni_tracker.frames import rotvec_to_rot
 from coni_tracker.types import Setpoint
 
 
@@ -69,10 +69,10 @@ class LatencyPredictor:
         x = np.array(x, dtype=float)
         R = np.array(R_G_A, dtype=float)
         lagged = len(x) == 9
-        turn_G = Rotation.from_rotvec(-np.asarray(omega_G, dtype=float) * self.dt).as_matrix()
+        turn_G = rotvec_to_rot(-np.asarray(omega_G, dtype=float) * self.dt)
         for sp, u_G in list(self.sent)[len(self.sent) - n:]:
             x = A @ x + B @ (u_G if lagged else sp.thrust * R[:, 2]) + c
-            R = turn_G @ R @ Rotation.from_rotvec(np.asarray(sp.rates_A) * self.dt).as_matrix()
+            R = turn_G @ R @ rotvec_to_rot(np.asarray(sp.rates_A) * self.dt)
         return x, R
 
 

@@ -46,7 +46,7 @@ UAV link (`uav_link`):
            slips when the machine is busy would stall the controller while the UAV flies on):
            every stamp, /clock included, is the ROS system time, scenario time 0 at the start,
            and the simulation never slips behind it. The graph is ready once odometry has
-           arrived. The simulator's own UAV is still integrated but not used.
+           arrived. The simulator's own UAV is not integrated.
 """
 from __future__ import annotations
 
@@ -189,7 +189,7 @@ class SimNode(DiagnosedNode):
             self.scenario = load_scenario(name, overrides)
         except ConfigError as exc:
             raise StartupError(f'parameter scenario: {exc}') from None
-        self.sim = Simulator(self.scenario)
+        self.sim = Simulator(self.scenario, fly_uav=self.uav_link != 'external')
         self.endpoint = self._make_endpoint(mav) if self.uav_link == 'mavlink' else None
         self.uav_external = None   # external: (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A)
         self.uav_odoms = 0
@@ -488,19 +488,21 @@ class SimNode(DiagnosedNode):
         return subscribed(self.pub_ugv, self.pub_uav, self.pub_accel)
 
     def _publish_truth(self) -> None:
-        tr = self.sim.truth()
         world = self.frames['world']
-        g, a = tr.ugv, tr.uav
-        t = tr.t + self._origin
-        self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
-                                        self.frames['ugv']))
+        t = self.sim.t + self._origin
         if self.uav_link != 'external':
+            tr = self.sim.truth()
+            g, a = tr.ugv, tr.uav
             self.pub_uav.publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
                                             self.frames['uav']))
-        elif self.uav_external is not None:
-            _, p, v, _, omega, q = self.uav_external
-            self.pub_uav.publish(world_odom(t, p, v, q, omega, world, self.frames['uav']))
-        self.pub_accel.publish(platform_truth_msg(t, tr.a_app_G, tr.alpha_G,
+        else:
+            g = self.sim.ugv_truth()
+            if self.uav_external is not None:
+                _, p, v, _, omega, q = self.uav_external
+                self.pub_uav.publish(world_odom(t, p, v, q, omega, world, self.frames['uav']))
+        self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
+                                        self.frames['ugv']))
+        self.pub_accel.publish(platform_truth_msg(t, g.a_app_G, g.alpha_G,
                                                   self.frames['ugv']))
 
     # -- diagnostics ------------------------------------------------------------------------

@@ -87,8 +87,11 @@ def trim_state(ugv: UgvTruth, p_G_A, yaw_G: float, drag: float):
 class Simulator:
     """Simulates one `Scenario`; the controller sees only `advance`'s messages and `t`."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, fly_uav: bool = True):
+        """`fly_uav` False: only the UGV (its IMU) is simulated; no relative samples, the UAV
+        is not integrated (someone else flies it: an autopilot in the hybrid job)."""
         self.scenario = scenario
+        self.fly_uav = fly_uav
         self.ugv = UgvTrajectory(scenario.ugv)
         """The UGV's analytic trajectory (truth; tests and plots may query it at any time)."""
         rng = noise_streams(scenario.seed)
@@ -142,7 +145,7 @@ class Simulator:
         imu_rate, rel_rate = self.scenario.imu.rate, self.scenario.relative.rate
 
         last_imu = math.floor((t_end + _T_EPS) * imu_rate)
-        last_rel = math.floor((t_end + _T_EPS) * rel_rate)
+        last_rel = math.floor((t_end + _T_EPS) * rel_rate) if self.fly_uav else -1
         imu_times = np.arange(self._next_imu, last_imu + 1) / imu_rate
         rel_times = np.arange(self._next_rel, last_rel + 1) / rel_rate
         self._next_imu = max(self._next_imu, last_imu + 1)
@@ -187,6 +190,9 @@ class Simulator:
         self._integrate_uav_to(t_target)
 
     def _integrate_uav_to(self, t_target: float) -> None:
+        if not self.fly_uav:
+            self._t = max(self._t, t_target)
+            return
         while t_target - self._t > _T_EPS:
             h = t_target - self._t
             if h > self._dt * (1.0 + 1e-6):
@@ -207,13 +213,18 @@ class Simulator:
             q_G_A = -q_G_A
         return p, v, q_G_A, R_G_A
 
-    def truth(self) -> Truth:
-        """Ground truth at the current time (for evaluation; a controller must not use it)."""
+    def ugv_truth(self) -> UgvTruth:
+        """The UGV's truth at the current time."""
         t = self._t
         kin = self._kin_last     # the batch of `advance` usually ends at t: reuse its last row
         if kin is not None and abs(float(kin.t) - t) > _T_EPS:
             kin = None
-        ugv = self.ugv.state(t, kin)
+        return self.ugv.state(t, kin)
+
+    def truth(self) -> Truth:
+        """Ground truth at the current time (for evaluation; a controller must not use it)."""
+        t = self._t
+        ugv = self.ugv_truth()
         uav = self.uav.truth()
         p_G_A, v_G_A, q_G_A, R_G_A = self._relative_truth(t, ugv)
         R_G_W = ugv.R_W_G.T

@@ -80,3 +80,13 @@ def test_invalid_quaternion_raises():
         frames.quat_normalize([0.0, 0.0, 0.0, 0.0])
     with pytest.raises(ValueError):
         frames.quat_normalize([np.nan, 0.0, 0.0, 1.0])
+
+
+def test_rotvec_to_rot_is_the_matrix_exponential():
+    from scipy.spatial.transform import Rotation
+
+    from coni_tracker.frames import rotvec_to_rot
+    for v in ([0.1, -0.2, 0.3], [0.0, 0.0, 0.0], [1e-8, 2e-8, 0.0], [2.0, -1.0, 0.5],
+              [0.0, 3.1, 0.0]):
+        np.testing.assert_allclose(rotvec_to_rot(v), Rotation.from_rotvec(v).as_matrix(),
+                                   atol=1e-12)

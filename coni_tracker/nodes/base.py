@@ -236,7 +236,8 @@ class InputMonitor:
     `stamp` is the message time (node clock base); rates are per second of message time and
     of wall time over the last diagnostics window; ages are of the source sample (stamp minus
     `lead`). `period` is the median of the last intervals
-    between accepted stamps (used to decide whether a tick's input has arrived).
+    between accepted stamps and `delay` the median of the last arrival delays (node clock at
+    arrival minus stamp): together they decide whether a tick's input is still to come.
     """
 
     def __init__(self, name: str, timeout: float, lead: float = 0.0):
@@ -247,6 +248,7 @@ class InputMonitor:
         self.dropped = 0
         self.last: float | None = None
         self._intervals: deque[float] = deque(maxlen=9)
+        self._delays: deque[float] = deque(maxlen=9)
         self._win_stamps: list[float] = []
         self._win_wall0 = time.monotonic()
         self._win_dropped = 0
@@ -255,10 +257,14 @@ class InputMonitor:
         """Forget the stream's timing (after a time-base restart); counters are kept."""
         self.last = None
         self._intervals.clear()
+        self._delays.clear()
 
-    def accept(self, stamp: float) -> None:
+    def accept(self, stamp: float, now: float | None = None) -> None:
+        """A sample stamped `stamp`, arrived at node time `now` (None: not known)."""
         if self.last is not None and stamp > self.last:
             self._intervals.append(stamp - self.last)
+        if now is not None:
+            self._delays.append(now - stamp)
         self.last = stamp if self.last is None else max(self.last, stamp)
         self.accepted += 1
         self._win_stamps.append(stamp)
@@ -274,20 +280,25 @@ class InputMonitor:
     def live(self, now: float) -> bool:
         return self.last is not None and now - (self.last - self.lead) <= self.timeout
 
-    def caught_up(self, t: float) -> bool:
-        """True unless this stream is live and its sample for time t has not arrived yet.
+    def caught_up(self, t: float, now: float | None = None, wait: float = 0.0) -> bool:
+        """True unless this stream is live and its sample for time t is still to come within
+        `wait` seconds of node time `now`.
 
         The newest sample's source time is s = last - lead (`lead`: how far ahead of its
         source the stamp lies, e.g. a preview); the sample for t has arrived if the next one,
-        expected at s + period, is after t (with a quarter-period tolerance for jitter).
+        expected at s + period, is after t (with a quarter-period tolerance for jitter). A
+        stream whose samples arrive later than that (their measured arrival delay: a
+        relative state as old as the autopilot's telemetry) is not waited for.
         """
         period = self.period
         if self.last is None or period is None:
             return True
         src = self.last - self.lead
-        if t - src > self.timeout:
+        if t - src > self.timeout or src + period > t + 0.25 * period:
             return True
-        return src + period > t + 0.25 * period
+        if now is None or not self._delays:
+            return False
+        return self.last + period + statistics.median(self._delays) > now + wait
 
     def window(self, now: float) -> dict:
         """Statistics since the last call (the diagnostics window); resets the window."""

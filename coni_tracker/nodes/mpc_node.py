@@ -241,7 +241,7 @@ class MpcNode(DiagnosedNode):
         if self.rel_time.observe(last is not None and rs.t <= last.t):
             self._restart('relative-state time went back for good')
         if self.controller.set_relative_state(rs):
-            self.rel_in.accept(rs.t)
+            self.rel_in.accept(rs.t, self.now())
         else:
             self.rel_in.drop()
             self.get_logger().warning('dropped a non-finite or out-of-order relative state',
@@ -282,7 +282,7 @@ class MpcNode(DiagnosedNode):
                                       throttle_duration_sec=5.0)
             return
         self.controller.set_platform(est)
-        self.plat_in.accept(est.t)
+        self.plat_in.accept(est.t, self.now())
         self._try_step()
 
     def _on_reference(self, msg: PoseStamped) -> None:
@@ -357,7 +357,8 @@ class MpcNode(DiagnosedNode):
             self._wait_timer.reset()
 
     def _inputs_ready(self, t: float) -> bool:
-        return self.rel_in.caught_up(t) and self.plat_in.caught_up(t)
+        now, wait = self.now(), self._budget()
+        return (self.rel_in.caught_up(t, now, wait) and self.plat_in.caught_up(t, now, wait))
 
     def _try_step(self) -> bool:
         if self._pending is None or not self._inputs_ready(self._pending):

@@ -47,11 +47,14 @@ PX4_CONFIG = 'px4.yaml'
 PX4's rate limits, the actuation delay estimated online."""
 
 
-ONBOARD_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface.PREVIEW_TWIST,
-                  interface.PREVIEW_ACCEL, interface.ESTIMATE_TWIST, interface.ESTIMATE_ACCEL,
-                  interface.CONFIDENCE, interface.SETPOINT, interface.MPC_STATUS,
-                  interface.MPC_CONFIG)
-"""Outputs of the onboard nodes the recorder must have subscribed before the simulator starts."""
+ESTIMATION_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface.PREVIEW_TWIST,
+                     interface.PREVIEW_ACCEL, interface.ESTIMATE_TWIST, interface.ESTIMATE_ACCEL,
+                     interface.CONFIDENCE)
+"""The onboard nodes' intermediate outputs: one process publishes them only while another
+process subscribes (the recorder with --record all)."""
+FLIGHT_TOPICS = (interface.SETPOINT, interface.MPC_STATUS, interface.MPC_CONFIG)
+"""Outputs of the onboard nodes the recorder must have subscribed before the simulator starts
+(with the estimation topics under --record all)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,6 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--separate', action='store_true',
                    help='run the three onboard nodes as three processes (default: one process, '
                         'composed_node --no-sim, the recommended onboard deployment)')
+    p.add_argument('--record', choices=('all', 'flight'),
+                   help='all: every topic (the estimation plots need the onboard nodes\' '
+                        'intermediate topics); flight: all but those (they are then not '
+                        'published at all: the onboard CPU of a deployment). Default: flight '
+                        'with --mavlink, else all')
     p.add_argument('--land-timeout', type=float, default=30.0,
                    help='--mavlink: wall seconds to wait for the disarm after the landing')
     return p
@@ -248,7 +256,9 @@ def main(argv=None) -> int:
         signal.signal(sig, on_signal)
 
     rclpy.init(domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    recorder = BagRecorder(bag)
+    record_all = (args.record or ('flight' if args.mavlink else 'all')) == 'all'
+    recorder = BagRecorder(bag, exclude=() if record_all else ESTIMATION_TOPICS)
+    onboard_topics = (*ESTIMATION_TOPICS, *FLIGHT_TOPICS) if record_all else FLIGHT_TOPICS
     progress = {'t': 0.0, 'origin': None}
 
     def on_clock(m) -> None:           # /clock: scenario time (plus the start's system time
@@ -277,7 +287,7 @@ def main(argv=None) -> int:
                             args=('--no-sim',))
             else:
                 group.start(name, ros_args)
-        while not recorder.subscribed(ONBOARD_TOPICS):
+        while not recorder.subscribed(onboard_topics):
             spin_for(executor, 0.1)
             _check_children(group, nodes)
             if time.monotonic() - wall0 > 60.0:
