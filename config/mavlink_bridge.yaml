@@ -37,4 +37,6 @@ mavlink_bridge:
     confirm_timeout: 2.5                      # [s] ACCEPTED -> HEARTBEAT showing it
     command_retries: 3                        # resends of a command that times out or is refused
     # telemetry asked for (MAV_CMD_SET_MESSAGE_INTERVAL) as NAME:HZ; 0 turns a stream off
-    stream_rates: ['ODOMETRY:100', 'EXTENDED_SYS_STATE:5', 'ATTITUDE:0', 'GLOBAL_POSITION_INT:0']
+    stream_rates: ['ODOMETRY:100', 'EXTENDED_SYS_STATE:5', 'ATTITUDE:0', 'ATTITUDE_QUATERNION:0',
+                   'LOCAL_POSITION_NED:0', 'GLOBAL_POSITION_INT:0', 'HIGHRES_IMU:0', 'ALTITUDE:0',
+                   'VFR_HUD:0', 'ATTITUDE_TARGET:0', 'POSITION_TARGET_LOCAL_NED:0']

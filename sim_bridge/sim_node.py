@@ -203,6 +203,7 @@ class SimNode(DiagnosedNode):
                                               rng['velocity'], rng['attitude'])
         self.command = None
         self.setpoints = self.rejected = self.lockstep_timeouts = self.behind = 0
+        self.slip = 0.0          # realtime: simulated time lost against the wall clock [s]
         self.state = 'waiting'
         self.finished = Future()
         self._ready_since: float | None = None
@@ -385,6 +386,7 @@ class SimNode(DiagnosedNode):
         """external: the UAV's true world state, from the autopilot's simulator."""
         if self.uav_source != interface.MAVLINK_TRUTH:
             self.uav_source = interface.MAVLINK_TRUTH
+            self.destroy_subscription(self.sub_uav_odom)    # its estimate is not needed now
             self.get_logger().info('the UAV from the autopilot simulator\'s ground truth')
         self._take_uav(msg)
 
@@ -454,7 +456,9 @@ class SimNode(DiagnosedNode):
         if n > 1:
             self.behind += n - 1
         if self.sim.t + self.rt_step <= target + _EPS and self.uav_link != 'external':
-            self._wall0 += (target - self.sim.t) / self.rt_factor   # too far behind: slip
+            lost = (target - self.sim.t) / self.rt_factor            # too far behind: slip
+            self._wall0 += lost
+            self.slip += lost
 
     def _publish_clock(self, t: float) -> None:
         """/clock at t if t is on or past the next control period (once per period)."""
@@ -517,7 +521,8 @@ class SimNode(DiagnosedNode):
             'sim time [s]': self.sim.t, 'duration [s]': self.scenario.duration,
             'realtime factor': self.sim.t / wall if wall > 0 else 0.0,
             'setpoints received': setpoints, 'setpoints rejected': rejected,
-            'lockstep timeouts': self.lockstep_timeouts, 'steps behind wall clock': self.behind,
+            'lockstep timeouts': self.lockstep_timeouts, 'catch-up steps': self.behind,
+            'slip [s]': self.slip,
             'wall ms per period median': float(np.median(periods)),
             'wall ms per period max': float(np.max(periods)),
             'imu subscribers': self.pub_imu.get_subscription_count(),

@@ -114,7 +114,7 @@ class UgvTrajectory:
         t = cfg.terrain
         self.roll_amp, self.pitch_amp = t.roll, t.pitch
         self.w_terrain = 2.0 * np.pi * t.frequency
-        self._p_cache = (0.0, self.p0_W_G.copy())
+        self._p_cache = ((0.0, self.p0_W_G.copy()),) * 2
         self._p_starts = None  # p_W_G at self.starts, computed on first use
 
     # -- planar motion ----------------------------------------------------------------------
@@ -187,14 +187,15 @@ class UgvTrajectory:
     def position(self, t: float) -> np.ndarray:
         """p_W_G(t) = p_W_G(0) + integral of v_W_G.
 
-        Integrates from the latest of: the previous call (cached), the start of t's segment
-        (positions at segment starts are computed once), t = 0; so a simulation that asks
-        for increasing times pays only for the new interval.
+        Integrates from the latest of: one of the last two calls (cached: a simulation and a
+        sensor that sample slightly older times each ask for increasing times), the start of
+        t's segment (positions at segment starts are computed once), t = 0; so each pays only
+        for its new interval.
         """
         t = float(t)
-        t_c, p_c = self._p_cache
-        if abs(t - t_c) <= 1e-12:
-            return p_c.copy()
+        for t_c, p_c in self._p_cache:
+            if abs(t - t_c) <= 1e-12:
+                return p_c.copy()
         if self._p_starts is None:
             p, self._p_starts = self.p0_W_G.copy(), [self.p0_W_G.copy()]
             for a, b in itertools.pairwise(self.starts):
@@ -203,10 +204,11 @@ class UgvTrajectory:
         k = int(np.clip(np.searchsorted(self.starts, t, side='right') - 1, 0,
                         len(self.starts) - 1))
         t_a, p_a = float(self.starts[k]), self._p_starts[k]
-        if t_a < t_c < t:
-            t_a, p_a = t_c, p_c
+        for t_c, p_c in self._p_cache:
+            if t_a < t_c < t:
+                t_a, p_a = t_c, p_c
         p = p_a + self.displacement(t_a, t)
-        self._p_cache = (t, p)
+        self._p_cache = (self._p_cache[-1], (t, p))
         return p.copy()
 
 

@@ -249,12 +249,15 @@ def test_a_run_that_did_not_keep_up_is_flagged():
         return DiagnosticArray(status=[st])
 
     assert run_warnings(1000, 1000, [diag(missed_ticks=0, late_steps=0)]) == []
-    assert run_warnings(985, 1000, []) == []                # 98.5 % answered: fine
-    short = run_warnings(900, 1000, [])
-    assert '900 of 1000' in short[0] and 'lockstep' in short[-1]
-    # only each node's last diagnostics count (they are cumulative)
+    assert run_warnings(995, 1000, []) == []                # 99.5 % answered: fine
+    short = run_warnings(980, 1000, [])
+    assert '980 of 1000' in short[0] and 'lockstep' in short[-1]
+    # only each node's last diagnostics count (they are cumulative); up to 1 % may be late
+    assert run_warnings(1000, 1000, [diag(missed_ticks=20, late_steps=5),
+                                     diag(missed_ticks=4, late_steps=5)]) == []
     late = run_warnings(1000, 1000, [diag(missed_ticks=0, late_steps=3),
-                                     diag(missed_ticks=2, late_steps=5)])
-    assert late[0].startswith('mpc: 2 missed ticks, 5 steps taken late')
-    behind = run_warnings(1000, 1000, [diag(steps_behind_wall_clock=12)])
-    assert behind[0].startswith('sim: 12 steps behind')
+                                     diag(missed_ticks=6, late_steps=5)])
+    assert late[0].startswith('mpc: 6 missed ticks, 5 steps taken late')
+    assert run_warnings(1000, 1000, [diag(**{'slip [s]': 0.05})], duration=10.0) == []
+    behind = run_warnings(1000, 1000, [diag(**{'slip [s]': 0.3})], duration=10.0)
+    assert behind[0].startswith('sim: 0.30 s behind')

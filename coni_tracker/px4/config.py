@@ -67,11 +67,15 @@ class BridgeConfig:
     command_retries: int = param(3, 0, 20, doc='resends of a command that times out or is '
                                                'refused')
     stream_rates: tuple[str, ...] = param(
-        ('ODOMETRY:100', 'EXTENDED_SYS_STATE:5', 'ATTITUDE:0', 'GLOBAL_POSITION_INT:0'),
+        ('ODOMETRY:100', 'EXTENDED_SYS_STATE:5', 'ATTITUDE:0', 'ATTITUDE_QUATERNION:0',
+         'LOCAL_POSITION_NED:0', 'GLOBAL_POSITION_INT:0', 'HIGHRES_IMU:0', 'ALTITUDE:0',
+         'VFR_HUD:0', 'ATTITUDE_TARGET:0', 'POSITION_TARGET_LOCAL_NED:0'),
         doc='telemetry the bridge asks the autopilot for (MAV_CMD_SET_MESSAGE_INTERVAL) as '
-            'NAME:HZ, 0 turns a stream off; asked again while the measured rate differs. '
+            'NAME:HZ, 0 turns a stream off (what PX4 streams by default and the bridge does '
+            'not read is parsed for nothing); asked again while the measured rate differs. '
             'ODOMETRY (pose, velocity and body rates of one sample, with its sample time) is '
-            'preferred; without it LOCAL_POSITION_NED and ATTITUDE_QUATERNION are used')
+            'what the bridge flies on; from an autopilot without it, LOCAL_POSITION_NED and '
+            'ATTITUDE_QUATERNION (ask for them here)')
 
     def validate(self):
         if self.throttle_min >= self.throttle_max:

@@ -180,7 +180,8 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
         'mode_fraction': {m: float(np.mean(modes == m)) for m in ('mpc', 'static_gravity',
                                                                   'hold')},
         'rejected_messages': _rejected(msgs.get(TOPICS['diagnostics'], [])),
-        'warnings': run_warnings(len(steps), n, msgs.get(TOPICS['diagnostics'], [])),
+        'warnings': run_warnings(len(steps), n, msgs.get(TOPICS['diagnostics'], []),
+                                 scenario.duration),
         'scenario': scenario.name, 'variant': cfg.variant, 'seed': scenario.seed,
         'noise_scale': scenario.noise.scale,
     })
@@ -204,30 +205,41 @@ def _int(values: dict, key: str) -> int:
         return 0
 
 
-MIN_TICK_FRACTION = 0.98
-"""Below this fraction of control ticks answered a run is flagged (the loop did not keep up)."""
+MIN_TICK_FRACTION = 0.99
+"""Below this fraction of control ticks answered a run is flagged (the loop did not keep up) ..."""
+MAX_LATE_FRACTION = 0.01
+"""... as it is when more than this fraction of the ticks were missed or taken late, or the
+simulator lost more than this fraction of the run's time against the wall clock."""
 
 
-def run_warnings(steps: int, steps_expected: int, diagnostics) -> list[str]:
+def run_warnings(steps: int, steps_expected: int, diagnostics, duration: float = 0.0
+                 ) -> list[str]:
     """Why the figures of a run may not mean what they say: the controller answered too few
-    ticks, or the nodes report missed or late ticks or a simulator behind the wall clock (real
-    time on a machine too slow for it)."""
+    ticks, missed or took late too many, or a real-time simulator slipped behind the wall
+    clock (a machine too slow for it); `duration` [s] of the run."""
     out = []
     if steps < MIN_TICK_FRACTION * steps_expected:
         out.append(f'only {steps} of {steps_expected} control ticks have a setpoint '
                    f'({100 * steps / max(steps_expected, 1):.0f} %)')
     for values in _last_values(diagnostics).values():
         missed, late = _int(values, 'missed ticks'), _int(values, 'late steps')
-        if missed or late:
+        if missed + late > MAX_LATE_FRACTION * steps_expected:
             out.append(f'mpc: {missed} missed ticks, {late} steps taken late (inputs not in '
                        f'time)')
-        behind = _int(values, 'steps behind wall clock')
-        if behind:
-            out.append(f'sim: {behind} steps behind the wall clock (real time not kept)')
+        slip = _float(values, 'slip [s]')
+        if slip > MAX_LATE_FRACTION * duration:
+            out.append(f'sim: {slip:.2f} s behind the wall clock (real time not kept)')
     if out:
         out.append('the loop did not keep up: use the lockstep mode or a lower '
                    '--realtime-factor')
     return out
+
+
+def _float(values: dict, key: str) -> float:
+    try:
+        return float(values.get(key, 0.0))
+    except ValueError:
+        return 0.0
 
 
 def _rejected(diagnostics) -> int:
