@@ -5,9 +5,10 @@ motors. From the commanded body rates (each setpoint at its control tick) and th
 (the vehicle's gyro, at their sample times), resampled on the control grid dt, the estimator
 fits per roll and pitch axis the impulse response h of the commands to the rates,
 
-    w[k] = sum_{j=0}^{M-1} h_j c[k - j]          (a finite impulse response over M dt)
+    w[k] = sum_{j=0}^{M-1} h_j c[k - j],   h_j >= 0      (a finite impulse response over M dt)
 
-by least squares (lightly ridge-regularised). The mean delay of the response is its first
+by non-negative least squares (a rate loop's response does not reverse: the constraint keeps
+the gyro's noise out of the far taps, which the moment below weighs most). The mean delay of the response is its first
 moment, D = dt (sum j h_j / sum h_j - 1/2) (the half period is the zero-order hold's): what a
 predictor that takes the setpoints as flown at once has to bridge (`latency.py`). It needs no
 model order (PX4's rate loop is second order, a delay and a lag together), and it is not
@@ -16,14 +17,16 @@ on their own too (the controller's response to the relative state does that).
 
 A fit is made once per `period` over the last `window` of samples, only when the commands move
 (their standard deviation above `MIN_EXCITATION`) and the impulse responses explain most of
-the rates (R^2 >= `MIN_R2`) with a plausible gain; accepted fits are averaged with weight
-`gain`.
+the rates (R^2 >= `MIN_R2`) with a plausible gain; the estimate is the median of the last
+`FITS` accepted fits (one bad window, e.g. a manoeuvre that saturates the rates, does not move
+it).
 """
 from __future__ import annotations
 
 from collections import deque
 
 import numpy as np
+from scipy.optimize import nnls
 
 MIN_EXCITATION = 0.05
 """[rad/s] standard deviation of the commanded roll and pitch rates a fit needs."""
@@ -31,8 +34,8 @@ MIN_R2 = 0.8
 """Share of the measured rates' variance a fit must explain to be taken ..."""
 GAIN_RANGE = (0.5, 2.0)
 """... and the static gain sum h it must find (1: the rates follow the commands)."""
-RIDGE = 1e-3
-"""Ridge weight relative to the commands' energy (keeps the taps of an unexcited lag small)."""
+FITS = 5
+"""Accepted fits the estimate is the median of."""
 
 
 class ActuationEstimator:
@@ -40,15 +43,16 @@ class ActuationEstimator:
     None until the first accepted fit."""
 
     def __init__(self, dt: float, window: float = 4.0, period: float = 2.0,
-                 max_delay: float = 0.5, gain: float = 0.3):
-        self.dt, self.window, self.period, self.gain = dt, window, period, gain
+                 max_delay: float = 0.5):
+        self.dt, self.window, self.period = dt, window, period
         self.taps = max(2, round(max_delay / dt))
         span = window + max_delay + 1.0
         self._commands: deque[tuple[float, float, float]] = deque(maxlen=round(span / dt) + 2)
         self._measured: deque[tuple[float, float, float]] = deque(maxlen=round(4 * span / dt))
         self._next_fit: float | None = None
         self.delay: float | None = None
-        """Mean delay of the response [s], averaged over the accepted fits."""
+        """Mean delay of the response [s], the median of the last accepted fits."""
+        self._delays: deque[float] = deque(maxlen=FITS)
         self.last_delay = self.static_gain = self.r2 = float('nan')
         """The last accepted fit's mean delay [s], static gain and R^2."""
         self.fits = self.rejected = 0
@@ -74,8 +78,8 @@ class ActuationEstimator:
             self.rejected += 1
             return False
         self.last_delay, self.static_gain, self.r2 = fit
-        self.delay = self.last_delay if self.delay is None else (
-            self.delay + self.gain * (self.last_delay - self.delay))
+        self._delays.append(self.last_delay)
+        self.delay = float(np.median(self._delays))
         self.fits += 1
         return True
 
@@ -102,16 +106,16 @@ class ActuationEstimator:
         moments, gains, residual, total = [], [], 0.0, 0.0
         for i in (0, 1):
             X = c[rows, i]                                                # (k, M)
-            XtX = X.T @ X
-            XtX[np.diag_indices(m)] += RIDGE * np.trace(XtX) / m
-            h = np.linalg.solve(XtX, X.T @ w[:, i])
-            residual += float(np.sum((X @ h - w[:, i]) ** 2))
+            h, norm = nnls(X, w[:, i])
+            residual += norm * norm
             total += float(np.sum((w[:, i] - w[:, i].mean()) ** 2))
             gains.append(float(h.sum()))
             moments.append(float(lags @ h))
         gain = sum(gains) / 2.0
         r2 = 1.0 - residual / total
         if r2 < MIN_R2 or not GAIN_RANGE[0] <= gain <= GAIN_RANGE[1]:
+            return None
+        if sum(gains) <= 0.0:
             return None
         delay = self.dt * (sum(moments) / sum(gains) - 0.5)
         return max(delay, 0.0), gain, r2
