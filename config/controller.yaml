@@ -88,7 +88,7 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   platform_timeout: 0.2  # older platform estimates fall back to static gravity [s] range [0.01, 10.0]
   state_timeout: 0.1  # older relative states give a hold setpoint (hover, no rates) [s] range [0.01, 10.0]
   latency: 0.0  # setpoint-to-actuation delay to compensate (the link, the autopilot's rate loop and the motors: the mean delay of the body rates' response) on top of the relative state's age, measured from its stamp at every step; the relative state and attitude are predicted over the setpoints in flight (coni_tracker/latency.py). With latency_estimate: the value until the first estimate [s] range [0.0, 0.2]
-  latency_estimate: false  # estimate the setpoint-to-actuation delay online from the commanded and the measured body rates (coni_tracker/actuation.py) and cap the roll/pitch attitude gain at 0.4 / delay (from latency until the first estimate)
+  latency_estimate: false  # estimate the setpoint-to-actuation delay online from the commanded and the measured body rates (coni_tracker/actuation.py) and cap each attitude gain at 0.4 / its axis's delay (roll/pitch from latency until the first estimate; yaw estimated on its own)
   direct_solve: true  # when the unconstrained optimum (one Cholesky solve) satisfies every constraint it is the QP's exact solution and OSQP is skipped; off: OSQP every step
   prepare_ahead: true  # build each step's QP between steps, from the previous step's platform estimate (omega and the weights; alpha to first order, a_app, d and the state enter fresh): the step itself then only solves. Off: from the newest estimate, in the step
   max_iter: 400  # OSQP iteration limit range [10, 100000]

@@ -3,12 +3,14 @@
 Between a setpoint and the vehicle's motion stand the link, the autopilot's rate loop and the
 motors. From the commanded body rates (each setpoint at its control tick) and the measured ones
 (the vehicle's gyro, at their sample times), resampled on the control grid dt, the estimator
-fits per roll and pitch axis the impulse response h of the commands to the rates,
+fits per body axis of its group (roll and pitch together; yaw, a slower loop, on its own) the
+impulse response h of the commands to the rates,
 
     w[k] = sum_{j=0}^{M-1} h_j c[k - j],   h_j >= 0      (a finite impulse response over M dt)
 
 by non-negative least squares (a rate loop's response does not reverse: the constraint keeps
-the gyro's noise out of the far taps, which the moment below weighs most). The mean delay of the response is its first
+the gyro's noise out of the far taps, which the moment below weighs most). The mean delay of
+the response is its first
 moment, D = dt (sum j h_j / sum h_j - 1/2) (the half period is the zero-order hold's): what a
 predictor that takes the setpoints as flown at once has to bridge (`latency.py`). It needs no
 model order (PX4's rate loop is second order, a delay and a lag together), and it is not
@@ -29,7 +31,7 @@ import numpy as np
 from scipy.optimize import nnls
 
 MIN_EXCITATION = 0.05
-"""[rad/s] standard deviation of the commanded roll and pitch rates a fit needs."""
+"""[rad/s] standard deviation of the commanded rates (each axis of the group) a fit needs."""
 MIN_R2 = 0.8
 """Share of the measured rates' variance a fit must explain to be taken ..."""
 GAIN_RANGE = (0.5, 2.0)
@@ -42,13 +44,16 @@ class ActuationEstimator:
     """The mean delay of the body-rate response (see the module docstring); `delay` [s] is
     None until the first accepted fit."""
 
-    def __init__(self, dt: float, window: float = 4.0, period: float = 2.0,
-                 max_delay: float = 0.5):
-        self.dt, self.window, self.period = dt, window, period
+    def __init__(self, dt: float, axes: tuple[int, ...] = (0, 1), window: float = 4.0,
+                 period: float = 2.0, max_delay: float = 0.5):
+        """`axes`: the body axes (0 x roll, 1 y pitch, 2 z yaw) whose responses share one
+        delay."""
+        self.dt, self.axes, self.window, self.period = dt, tuple(axes), window, period
         self.taps = max(2, round(max_delay / dt))
+        """M: the impulse response's length in periods (max_delay [s])."""
         span = window + max_delay + 1.0
-        self._commands: deque[tuple[float, float, float]] = deque(maxlen=round(span / dt) + 2)
-        self._measured: deque[tuple[float, float, float]] = deque(maxlen=round(4 * span / dt))
+        self._commands: deque[tuple[float, ...]] = deque(maxlen=round(span / dt) + 2)
+        self._measured: deque[tuple[float, ...]] = deque(maxlen=round(4 * span / dt))
         self._next_fit: float | None = None
         self.delay: float | None = None
         """Mean delay of the response [s], the median of the last accepted fits."""
@@ -59,12 +64,12 @@ class ActuationEstimator:
 
     def command(self, t: float, rates_A) -> None:
         """A setpoint's body rates (FLU) [rad/s] at its control tick t [s]."""
-        self._commands.append((t, float(rates_A[0]), float(rates_A[1])))
+        self._commands.append((t, *(float(rates_A[i]) for i in self.axes)))
 
     def measurement(self, t: float, rates_A) -> None:
         """The vehicle's measured body rates (FLU) [rad/s] at their sample time t [s]."""
         if not self._measured or t > self._measured[-1][0]:
-            self._measured.append((t, float(rates_A[0]), float(rates_A[1])))
+            self._measured.append((t, *(float(rates_A[i]) for i in self.axes)))
 
     def update(self, now: float) -> bool:
         """Fit when due; True when a fit was accepted."""
@@ -100,18 +105,20 @@ class ActuationEstimator:
         c = cmd[np.maximum(index, 0), 1:]
         if c[m:].std(axis=0).min() < MIN_EXCITATION:
             return None
-        w = np.stack([np.interp(grid, meas[:, 0], meas[:, i]) for i in (1, 2)], axis=1)
+        n_axes = len(self.axes)
+        w = np.stack([np.interp(grid, meas[:, 0], meas[:, 1 + i]) for i in range(n_axes)],
+                     axis=1)
         lags = np.arange(m)
         rows = m + np.arange(len(grid))[:, None] - lags[None, :]         # c[k - j]
         moments, gains, residual, total = [], [], 0.0, 0.0
-        for i in (0, 1):
+        for i in range(n_axes):
             X = c[rows, i]                                                # (k, M)
             h, norm = nnls(X, w[:, i])
             residual += norm * norm
             total += float(np.sum((w[:, i] - w[:, i].mean()) ** 2))
             gains.append(float(h.sum()))
             moments.append(float(lags @ h))
-        gain = sum(gains) / 2.0
+        gain = sum(gains) / n_axes
         r2 = 1.0 - residual / total
         if r2 < MIN_R2 or not GAIN_RANGE[0] <= gain <= GAIN_RANGE[1]:
             return None

@@ -205,9 +205,10 @@ class MpcConfig:
                            'With latency_estimate: the value until the first estimate')
     latency_estimate: bool = param(False, doc='estimate the setpoint-to-actuation delay online '
                                               'from the commanded and the measured body rates '
-                                              '(coni_tracker/actuation.py) and cap the '
-                                              'roll/pitch attitude gain at 0.4 / delay (from '
-                                              'latency until the first estimate)')
+                                              '(coni_tracker/actuation.py) and cap each '
+                                              'attitude gain at 0.4 / its axis\'s delay '
+                                              '(roll/pitch from latency until the first '
+                                              'estimate; yaw estimated on its own)')
     direct_solve: bool = param(True, doc='when the unconstrained optimum (one Cholesky solve) '
                                          'satisfies every constraint it is the QP\'s exact '
                                          'solution and OSQP is skipped; off: OSQP every step')

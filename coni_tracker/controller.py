@@ -32,9 +32,9 @@ from coni_tracker.types import ImuSample, PlatformEstimate, RelativeState, Setpo
 ACTIVITY_WINDOW_S = 1.0  # averaging time of the constraint-activity signal
 MAX_LATENCY = 0.3        # [s] the most loop latency (age + actuation delay) compensated
 ATTITUDE_MARGIN = 0.4
-"""With an estimated actuation delay D, the roll/pitch attitude gain is at most this / D: the
-attitude loop around a first-order rate response with dead time stays well damped (its
-damping ratio about 0.7 at 0.4)."""
+"""With an estimated actuation delay D of an axis, its attitude gain is at most this / D: the
+attitude loop around a rate response with that mean delay stays well damped (damping ratio
+about 0.7 at 0.4 for a first-order response)."""
 _STATIC = PlatformEstimate(0.0, np.zeros(3), np.zeros(3), GRAVITY * E3)
 
 
@@ -83,7 +83,10 @@ class CgsMpcController:
         self.mapper = SetpointMapper(cfg.vehicle, cfg.mpc.dt)
         self.filter = RelativeStateFilter(cfg.relative_filter)
         self.latency = LatencyPredictor(MAX_LATENCY, cfg.mpc.dt)
-        self.actuation = ActuationEstimator(cfg.mpc.dt) if cfg.mpc.latency_estimate else None
+        self.actuation = self.yaw_actuation = None
+        if cfg.mpc.latency_estimate:
+            self.actuation = ActuationEstimator(cfg.mpc.dt, axes=(0, 1))
+            self.yaw_actuation = ActuationEstimator(cfg.mpc.dt, axes=(2,))
         m = cfg.mpc
         n = (min(m.horizon, math.ceil(m.preview_time / m.dt - 1e-9) + 1)
              if m.preview == 'extrapolate' else 1)
@@ -137,6 +140,7 @@ class CgsMpcController:
         online actuation-delay estimate (mpc.latency_estimate); ignored without it."""
         if self.actuation is not None and finite(t, rates_A):
             self.actuation.measurement(t, rates_A)
+            self.yaw_actuation.measurement(t, rates_A)
 
     @property
     def actuation_delay(self) -> float:
@@ -240,14 +244,18 @@ class CgsMpcController:
         x_now, R_now = self.latency.predict(x, R_G_A, qp.A[0], qp.B[0], qp.B[0] @ g,
                                             est.omega_G, n)
         sol = self.mpc.finish(qp, x_now, g, tighten)
-        if self.actuation is not None:         # the estimate's, or mpc.latency until then
-            self.mapper.limit_attitude_gain(ATTITUDE_MARGIN / max(delay, cfg.mpc.dt))
+        if self.actuation is not None:         # the estimates, or mpc.latency until then
+            yaw = self.yaw_actuation.delay
+            self.mapper.limit_attitude_gains(ATTITUDE_MARGIN / max(delay, cfg.mpc.dt),
+                                             None if yaw is None else
+                                             ATTITUDE_MARGIN / max(yaw, cfg.mpc.dt))
         mapped = self.mapper.map(t, sol.u0, sol.u1, R_now, est.omega_G, self.yaw_ref)
         sp = mapped.setpoint
         self.latency.record(sp, sol.u0)
         if self.actuation is not None:
-            self.actuation.command(t, sp.rates_A)
-            self.actuation.update(t)
+            for estimator in (self.actuation, self.yaw_actuation):
+                estimator.command(t, sp.rates_A)
+                estimator.update(t)
         # the filter carries d as a state: predict with the [p, v] model's affine term less
         # B d; it stays at the measurement's time, so with the thrust that acted then
         self._applied = (qp.A_pv, qp.B_pv, qp.B_pv @ (g - d),

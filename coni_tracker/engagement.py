@@ -117,8 +117,8 @@ class FlightSupervisor:
     def step(self, t: float) -> Setpoint:
         """One control period: the phase's setpoint (never non-finite)."""
         self._now = t
-        if self._start_pending:
-            self._start_pending = False
+        if self._start_pending and self.controller.state is not None:
+            self._start_pending = False        # (without a relative state: idle until one)
             self._engage(t)
         if self.phase == 'spool':
             self._check_liftoff(t)
@@ -135,7 +135,7 @@ class FlightSupervisor:
 
     def _engage(self, t: float) -> None:
         rs = self.controller.state
-        if self.landed and rs is not None:
+        if self.landed:
             self._z0 = float(rs.p_G_A[2])
             self._yaw0 = yaw_of(quat_to_rot(rs.q_G_A))
             self._enter('spool', t)
@@ -153,17 +153,14 @@ class FlightSupervisor:
             self._start_approach(t)
 
     def _start_approach(self, t: float) -> None:
-        rs = self.controller.state
+        rs = self.controller.state           # (there is one: `step` engages only then)
         yaw = self._yaw_command(t) if self.phase == 'spool' else None
         self._enter('approach', t)
         self._v0 = np.zeros(3)
-        if rs is None:                       # nothing to start from: the MPC holds anyway
-            self._p0, self._yaw0 = self.p_target.copy(), self.yaw_target
-        else:
-            self._p0 = np.array(rs.p_G_A, dtype=float)
-            if yaw is not None:              # lift-off: the climb the ramp started goes on
-                self._v0 = np.array(rs.v_G_A, dtype=float)
-            self._yaw0 = yaw if yaw is not None else yaw_of(quat_to_rot(rs.q_G_A))
+        self._p0 = np.array(rs.p_G_A, dtype=float)
+        if yaw is not None:                  # lift-off: the climb the ramp started goes on
+            self._v0 = np.array(rs.v_G_A, dtype=float)
+        self._yaw0 = yaw if yaw is not None else yaw_of(quat_to_rot(rs.q_G_A))
         self._path_time = self._duration(self.p_target)
 
     def _duration(self, p_target: np.ndarray) -> float:
@@ -195,7 +192,8 @@ class FlightSupervisor:
         if rs is not None:
             error = wrap(self._yaw_command(t) - yaw_of(quat_to_rot(rs.q_G_A)))
             limit = self.vehicle.rate_max_yaw
-            yaw_rate = min(max(self.vehicle.k_att_yaw * error, -limit), limit)
+            k_yaw = self.controller.mapper.k_att[2]    # the configured or capped yaw gain
+            yaw_rate = min(max(k_yaw * error, -limit), limit)
         return self._fixed(t, thrust, yaw_rate)
 
     def _idle(self, t: float) -> Setpoint:

@@ -51,9 +51,12 @@ class SetpointMapper:
         self.k_att = np.array([cfg.k_att_rp, cfg.k_att_rp, cfg.k_att_yaw])
         self.rate_max = np.array([cfg.rate_max_rp, cfg.rate_max_rp, cfg.rate_max_yaw])
 
-    def limit_attitude_gain(self, k_max: float) -> None:
-        """Roll/pitch attitude gain min(vehicle.k_att_rp, k_max) from now on."""
-        self.k_att[:2] = min(self.cfg.k_att_rp, k_max)
+    def limit_attitude_gains(self, k_rp_max: float, k_yaw_max: float | None = None) -> None:
+        """Attitude gains min(vehicle.k_att_rp, k_rp_max) and min(vehicle.k_att_yaw,
+        k_yaw_max) from now on (None: the configured yaw gain)."""
+        self.k_att[:2] = min(self.cfg.k_att_rp, k_rp_max)
+        self.k_att[2] = self.cfg.k_att_yaw if k_yaw_max is None else min(self.cfg.k_att_yaw,
+                                                                          k_yaw_max)
 
     def map(self, t: float, u0_G, u1_G, R_G_A, omega_G, yaw_G: float) -> MappedSetpoint:
         """Thrust = u0 projected on the body z axis; rates = -K e_R + feed-forwards, clipped."""

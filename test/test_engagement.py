@@ -150,3 +150,17 @@ def test_idle_in_the_air_is_a_level_hover():
     sup.set_autopilot(False, landed=True)
     sp = sup.step(0.01)
     assert sp.thrust == cfg.takeoff.idle_thrust and not np.any(sp.rates_A)
+
+
+def test_engaged_before_the_first_relative_state_it_waits_idle():
+    cfg = ControllerConfig()
+    ctrl = CgsMpcController(cfg, P_REF, 0.0)
+    sup = FlightSupervisor(ctrl, require_engagement=True)
+    sup.set_autopilot(True, landed=True)
+    for k in range(5):                       # flown, but nothing to start from yet
+        sp = sup.step(k * DT)
+        assert sup.phase == 'idle' and sp.thrust == cfg.takeoff.idle_thrust
+    ctrl.set_relative_state(RelativeState(0.05, np.zeros(3), np.zeros(3),
+                                          np.array([1.0, 0.0, 0.0, 0.0])))
+    sup.step(0.06)
+    assert sup.phase == 'spool'              # on the ground: the take-off begins

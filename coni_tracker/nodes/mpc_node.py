@@ -467,6 +467,9 @@ class MpcNode(DiagnosedNode):
             'unpaired platform halves': self.unpaired,
             'references accepted / ignored': f'{self.ref_accepted} / {self.ref_dropped}',
             'actuation delay ms': 1e3 * self.controller.actuation_delay,
+            'yaw actuation delay ms': 1e3 * (self.controller.yaw_actuation.delay or 0.0)
+            if self.controller.yaw_actuation is not None else 0.0,
+            'attitude gains 1/s': ' '.join(f'{k:.2f}' for k in self.controller.mapper.k_att),
             'loop latency ms': self.supervisor.report.latency_ms,
             'confidence c_ukf': self.confidence,
         })
