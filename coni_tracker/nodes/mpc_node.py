@@ -7,8 +7,11 @@ setpoint (geometry_msgs/TwistStamped, frame `uav`: twist.angular = FLU body rate
 twist.linear.z = collective mass-normalized thrust [m/s^2], x = y = 0), a per-step status
 (/uav/mpc/status) and the effective config (/uav/mpc/config, latched YAML).
 
-Control ticks are the multiples t_k = k dt of the node clock: a wall timer on the system
-clock, or every /clock message under use_sim_time. A due tick is stepped as soon as its inputs
+Control ticks are the multiples t_k = k dt of the node clock under use_sim_time (every /clock
+message); on the system clock, each firing of the wall timer is the tick after the previous
+one, t_k = t_{k-1} + dt, unless it comes TIMER_SLACK periods late or more (then the tick is
+the firing's time, and the ticks in between are missed): a firing the machine delays by a
+few ms is that tick, taken late, not a missed one. A due tick is stepped as soon as its inputs
 have arrived (the relative state at t_k and the platform preview from the IMU sample at t_k,
 judged from each stream's period) or when the wait budget runs out (`input_wait` of wall time;
 `lockstep_timeout` in lockstep mode, where the simulator waits for the setpoint). A stream that
@@ -73,6 +76,8 @@ from coni_tracker.types import PlatformEstimate
 
 _EPS = 1e-6
 ENGAGEMENTS = ('none', 'autopilot')
+TIMER_SLACK = 0.9
+"""A wall-timer firing up to this many periods late is still the next tick (see above)."""
 
 
 class MpcNode(DiagnosedNode):
@@ -323,7 +328,12 @@ class MpcNode(DiagnosedNode):
         self._tick(stamp_to_sec(msg.clock))
 
     def _on_timer(self) -> None:
-        self._tick(self.now())
+        now, dt = self.now(), self.cfg.mpc.dt
+        last = self._pending if self._pending is not None else self._last_t
+        if last is not None and -0.5 * dt < now - (last + dt) < TIMER_SLACK * dt:
+            self._tick_at(last + dt)
+        else:
+            self._tick_at(now)
 
     def _restart(self, why: str) -> None:
         """A new time base (restarted simulator, looping bag): start the controller afresh."""
@@ -338,10 +348,14 @@ class MpcNode(DiagnosedNode):
         self._wait_timer.cancel()
 
     def _tick(self, now: float) -> None:
+        """The /clock tick: the period of simulated time `now` falls in."""
         dt = self.cfg.mpc.dt
-        if self._last_t is not None and now < self._last_t - 1.0:
-            self._restart(f'clock jumped back from {self._last_t:.3f} s to {now:.3f} s')
-        t = math.floor(now / dt + _EPS) * dt
+        self._tick_at(math.floor(now / dt + _EPS) * dt)
+
+    def _tick_at(self, t: float) -> None:
+        dt = self.cfg.mpc.dt
+        if self._last_t is not None and t < self._last_t - 1.0:
+            self._restart(f'clock jumped back from {self._last_t:.3f} s to {t:.3f} s')
         newest = self._pending if self._pending is not None else self._last_t
         if newest is not None and t <= newest + _EPS * dt:
             return

@@ -42,6 +42,8 @@ from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
 COMPOSED = 'onboard'
 """Process name of the three onboard nodes in one process (its log: logs/onboard.log)."""
 
+FLIGHT_NICE = -10
+"""Scheduling priority (nice) of the onboard process(es) and the bridge against an autopilot."""
 PX4_CONFIG = 'px4.yaml'
 """The controller config (in the package's config/) of --mavlink runs without --config:
 PX4's rate limits, the actuation delay estimated online."""
@@ -281,12 +283,15 @@ def main(argv=None) -> int:
     cpu: dict[str, float] = {}
     status = 'ok'
     try:
+        # against an autopilot the onboard nodes and the bridge are the flight's loop: they
+        # run ahead of the simulator and the recorder when the machine is busy
+        nice = FLIGHT_NICE if args.mavlink else 0
         for name in nodes:
             if name == COMPOSED:
                 group.start(name, ros_args, module='coni_tracker.nodes.composed',
-                            args=('--no-sim',))
+                            args=('--no-sim',), nice=nice)
             else:
-                group.start(name, ros_args)
+                group.start(name, ros_args, nice=nice)
         while not recorder.subscribed(onboard_topics):
             spin_for(executor, 0.1)
             _check_children(group, nodes)

@@ -69,11 +69,13 @@ class ProcessGroup:
         self.log_dir = Path(log_dir) if log_dir else None
         self.new_session = new_session
         self.procs: dict[str, NodeProcess] = {}
+        self.priority_refused = False
 
     def start(self, name: str, ros_args: list[str], module: str | None = None,
-              args: tuple[str, ...] = ()) -> NodeProcess:
+              args: tuple[str, ...] = (), nice: int = 0) -> NodeProcess:
         """Start node `name` (module `NODES[name]`, or `module` with program `args`: then the
-        node names are the module's own, e.g. the composed process)."""
+        node names are the module's own, e.g. the composed process). `nice` < 0 raises its
+        scheduling priority (root only; otherwise it runs at the normal one, said once)."""
         remap = [] if module else ['-r', f'__node:={name}']
         cmd = [sys.executable, '-m', module or NODES[name], *args, '--ros-args', *remap,
                *ros_args]
@@ -86,6 +88,14 @@ class ProcessGroup:
                                  if out else None, start_new_session=self.new_session)
         if out is not None:
             out.close()
+        if nice:          # before the child starts its threads: they inherit the priority
+            try:
+                os.setpriority(os.PRIO_PROCESS, popen.pid, nice)
+            except OSError as exc:
+                if not self.priority_refused:
+                    print(f'coni-tracker: {name} runs at the normal priority ({exc.strerror}: '
+                          'raising it needs root or CAP_SYS_NICE)', file=sys.stderr)
+                self.priority_refused = True
         self.procs[name] = NodeProcess(name, popen, log)
         return self.procs[name]
 

@@ -1,0 +1,67 @@
+"""The hybrid job against an autopilot process, and what it must show (test_mavlink_hybrid.py
+with the stand-in, test_px4_sitl.py with PX4 SITL).
+
+`fly(autopilot, url, out)` runs `coni-tracker-demo --mavlink URL` on px4_drive (take-off, the
+drive at 1x real time, landing) while `autopilot` (a running subprocess) flies; it returns the
+demo's metrics, the series, the bridge's last diagnostics and the demo's stderr.
+`check_flight` asserts the bounds of a good flight.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+SCENARIO = 'px4_drive'
+TAKEOFF = 8.0
+SETTLED_RMSE = 0.05      # [m] the second half of the run (after the take-off and hand-over)
+SETTLED_MAX = 0.10       # [m] ... at no time above this
+RATE_LIMITED = 0.02      # fraction of the steps with a roll or pitch rate at its limit
+
+
+def fly(url: str, out: Path, timeout: float = 300.0) -> dict:
+    demo = subprocess.run(
+        [sys.executable, '-m', 'coni_tracker.tools.demo', '--mavlink', url, '--scenario',
+         SCENARIO, '--takeoff-time', str(TAKEOFF), '--out', str(out), '--quiet',
+         '--timeout', str(timeout)], capture_output=True, text=True, timeout=timeout + 60)
+    assert demo.returncode == 0, demo.stderr[-3000:]
+    metrics = json.loads(demo.stdout.strip().splitlines()[-1])
+    series = dict(np.load(out / 'series.npz'))
+    return {'metrics': metrics, 'series': series, 'stderr': demo.stderr,
+            'bridge': last_diagnostics(out / 'bag', 'mavlink_bridge')}
+
+
+def last_diagnostics(bag: Path, node: str) -> dict:
+    from rosbags.highlevel import AnyReader
+    last = {}
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        for c, _, raw in reader.messages(connections=conns):
+            for status in reader.deserialize(raw, c.msgtype).status:
+                if status.name.endswith(node):
+                    last = {kv.key: kv.value for kv in status.values}
+    return last
+
+
+def check_flight(run: dict, rate_max_rp: float = 3.8) -> dict:
+    """Take-off to landing, tracking within the bounds, every tick answered, no watchdog
+    trip; returns the figures."""
+    m, s = run['metrics'], run['series']
+    assert 'landed and disarmed' in run['stderr']
+    half = len(s['t']) // 2
+    err = np.linalg.norm(s['p_G_A'] - s['p_ref'], axis=1)
+    rates = np.abs(s['rates'][:, :2]).max(axis=1)
+    figures = {'ss_rmse': m['ss_rmse'], 'settled_max': float(err[half:].max()),
+               'rate_limited': float(np.mean(rates >= 0.999 * rate_max_rp)),
+               'ticks': m['steps'] / m['steps_expected'], 'warnings': m['warnings'],
+               'watchdog_trips': int(run['bridge'].get('watchdog trips', -1))}
+    print(f'flight: {figures}')
+    assert figures['ss_rmse'] <= SETTLED_RMSE, figures
+    assert figures['settled_max'] <= SETTLED_MAX, figures
+    assert figures['rate_limited'] < RATE_LIMITED, figures
+    assert figures['watchdog_trips'] == 0, figures
+    assert m['warnings'] == [], figures          # >= 99 % of the ticks, <= 1 % missed or late
+    return figures
