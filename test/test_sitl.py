@@ -314,3 +314,18 @@ def test_the_process_exits_cleanly_on_sigterm():
     finally:
         stop_process(proc, signal.SIGTERM)
         conn.close()
+
+
+def test_the_stand_ins_vehicle_predicts_px4_sitls_recorded_responses():
+    """benchmarks/px4_fit.py replays PX4 SITL's recorded rate doublets and throttle steps
+    (test/data/px4_sih_responses.npz) through px4_drive's uav section, the vehicle
+    coni-tracker-sitl flies by default: the rates within a few % of their variance; the
+    thrust to the noise of PX4's IMU (1.4 m/s^2 std against steps of 2 m/s^2)."""
+    root = __import__('pathlib').Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / 'benchmarks' / 'px4_fit.py')],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    r2 = {line.split()[0]: float(line.split()[-1]) for line in out.splitlines()}
+    assert min(r2['roll'], r2['pitch'], r2['yaw']) > 0.95, r2
+    assert r2['thrust'] > 0.4, r2
+    from sim_bridge.sitl import build_parser
+    assert build_parser().get_default('scenario') == 'px4_drive'
