@@ -4,8 +4,9 @@
 
 test/data/px4_sih_responses.npz holds PX4 SITL's (SIH quadrotor, airframe 10040) measured
 body rates for rate doublets on each axis and its specific force along the body z axis (its
-IMU, noisy: 1.4 m/s^2 std) for throttle steps, with the commands sent, on one clock. Each command series is replayed through `UavModel` with the
-scenario's uav section; the script prints R^2 per response and plots both side by side.
+IMU, noisy: 1.4 m/s^2 std) for throttle steps, with the commands sent, on one clock. Each
+command series is replayed through `UavModel` with the scenario's uav section; the script
+prints R^2 per response and plots both side by side.
 """
 from __future__ import annotations
 
