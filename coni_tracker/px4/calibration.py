@@ -5,7 +5,8 @@ the autopilot reports, differentiated with a Savitzky-Golay filter), is fitted a
 normalized thrust that was sent, x(t - lag), by the linear model of `ThrustModel`, T = k x
 (least squares through the origin, the lag 0-100 ms chosen by the smallest residual). The
 hover throttle is g / k. Drag along z_B is neglected (it is small near hover and averages out
-over climbs and descents).
+over climbs and descents). Only the time the autopilot flew the commands counts (`windows`):
+before OFFBOARD it holds with its own thrust, and those samples would bias the fit.
 """
 from __future__ import annotations
 
@@ -49,9 +50,12 @@ def specific_thrust(t, v_W, R_W_B) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return grid, np.sum((a - G_W) * z, axis=1), z[:, 2]
 
 
-def fit_hover_throttle(t_cmd, throttle_cmd, t_odom, v_W, R_W_B,
+def fit_hover_throttle(t_cmd, throttle_cmd, t_odom, v_W, R_W_B, windows=None,
                        lags=LAGS, min_samples: int = 100) -> HoverFit:
-    """Fit T = k x(t - lag) (see the module docstring); ValueError if the data cannot tell."""
+    """Fit T = k x(t - lag) (see the module docstring); ValueError if the data cannot tell.
+
+    windows: [(t_start, t_end), ...] [s] the vehicle flew the commands in (default: all of
+    the data)."""
     t_cmd = np.asarray(t_cmd, dtype=float)
     x_cmd = np.asarray(throttle_cmd, dtype=float)
     if len(t_cmd) < min_samples or len(t_odom) < min_samples:
@@ -59,10 +63,13 @@ def fit_hover_throttle(t_cmd, throttle_cmd, t_odom, v_W, R_W_B,
                          f'(need {min_samples} of each)')
     grid, thrust, cos_tilt = specific_thrust(t_odom, np.asarray(v_W, dtype=float),
                                              np.asarray(R_W_B, dtype=float))
+    flown = np.ones(len(grid), dtype=bool) if windows is None else np.zeros(len(grid), bool)
+    for t_start, t_end in windows or ():
+        flown |= (grid >= t_start) & (grid <= t_end)
     best = None
     for lag in lags:
         inside = (grid - lag >= t_cmd[0]) & (grid - lag <= t_cmd[-1]) & \
-            (cos_tilt > np.cos(MAX_TILT))
+            (cos_tilt > np.cos(MAX_TILT)) & flown
         x = np.interp(grid - lag, t_cmd, x_cmd)
         use = inside & (x > THROTTLE_RANGE[0]) & (x < THROTTLE_RANGE[1])
         if use.sum() < min_samples:
@@ -74,7 +81,7 @@ def fit_hover_throttle(t_cmd, throttle_cmd, t_odom, v_W, R_W_B,
             best = (k, float(lag), res, int(use.sum()))
     if best is None or best[0] <= 0.0:
         raise ValueError('no usable samples (throttle inside (0.05, 0.95), tilt < 0.5 rad, '
-                         'commands overlapping the states)')
+                         'commands overlapping the states, flown by the autopilot)')
     k, lag, res, n = best
     return HoverFit(hover_throttle=GRAVITY / k, gain=k, lag=lag, residual_std=res, samples=n)
 

@@ -35,17 +35,18 @@ TOPICS = {
 TILT_MARGIN = 0.02  # rad, as sim_bridge.closed_loop
 
 
-def read_bag(path, topics=None) -> dict[str, list]:
+def read_bag(path, topics=None, log_times: bool = False) -> dict[str, list]:
     """{topic: [deserialised message, ...]} of `topics` (default: the analysed ones), in log
-    order."""
+    order; with `log_times`, [(log time [s], message), ...]."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
     wanted = set(TOPICS.values() if topics is None else topics)
     out: dict[str, list] = defaultdict(list)
     with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         conns = [c for c in reader.connections if c.topic in wanted]
-        for conn, _t, raw in reader.messages(connections=conns):
-            out[conn.topic].append(reader.deserialize(raw, conn.msgtype))
+        for conn, t_log, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            out[conn.topic].append((1e-9 * t_log, msg) if log_times else msg)
     return out
 
 

@@ -3,10 +3,12 @@
     coni-tracker-thrust-cal out/demo_mavlink/bag [--hover-throttle-used 0.5] [--out DIR]
 
 Reads the controller's setpoints (/uav/cmd/rate_thrust: thrust [m/s^2]), the vehicle's state
-as the bridge reported it (/uav/mavlink/odom) and the hover throttle the bridge flew with (its
-/diagnostics, or --hover-throttle-used), rebuilds the normalized thrust that was sent and fits
-`coni_tracker.px4.calibration.fit_hover_throttle`. Prints the fit and the parameter line to put
-in the bridge's parameters (or PX4's MPC_THR_HOVER); --out also writes a plot. Fly a few
+as the bridge reported it (/uav/mavlink/odom), when the autopilot flew the setpoints
+(/uav/mavlink/engaged; the whole bag if it is absent) and the hover throttle the bridge flew
+with (its /diagnostics, or --hover-throttle-used), rebuilds the normalized thrust that was sent
+and fits `coni_tracker.px4.calibration.fit_hover_throttle` over the engaged time. Prints the
+fit and the parameter line to put in the bridge's parameters (or PX4's MPC_THR_HOVER); --out
+also writes a plot. Fly a few
 seconds of hover with gentle climbs and descents in OFFBOARD (any tracking run will do). Runs
 without ROS. The last stdout line is the fit as JSON.
 """
@@ -26,6 +28,7 @@ from coni_tracker.px4.calibration import fit_hover_throttle, specific_thrust
 from coni_tracker.tools.analyze import read_bag
 
 SETPOINT, ODOM, DIAGNOSTICS = '/uav/cmd/rate_thrust', '/uav/mavlink/odom', '/diagnostics'
+ENGAGED = '/uav/mavlink/engaged'
 
 
 def bridge_hover_throttle(diagnostics) -> float | None:
@@ -41,6 +44,31 @@ def bridge_hover_throttle(diagnostics) -> float | None:
     return value
 
 
+def engaged_windows(engaged, setpoints) -> list[tuple[float, float]] | None:
+    """[(t_start, t_end), ...] in stamp time [s] while /uav/mavlink/engaged was true.
+
+    engaged and setpoints are [(log time, message), ...]; the latched Bool carries no stamp, so
+    its log times are mapped onto stamp time through the setpoints' (log time, stamp) pairs.
+    None if the bag has no engagement record."""
+    if not engaged:
+        return None
+    t_log = np.array([t for t, _ in setpoints])
+    t_stamp = np.array([cv.stamp_to_sec(m.header.stamp) for _, m in setpoints])
+    order = np.argsort(t_log, kind='stable')
+    t_log, t_stamp = t_log[order], t_stamp[order]
+    windows, start = [], None
+    for t, msg in engaged:
+        if msg.data and start is None:
+            start = t
+        elif not msg.data and start is not None:
+            windows.append((start, t))
+            start = None
+    if start is not None:
+        windows.append((start, np.inf))
+    return [(float(np.interp(a, t_log, t_stamp)), float(np.interp(b, t_log, t_stamp)))
+            for a, b in windows]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('bag', type=Path)
@@ -50,10 +78,11 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=Path, default=None, help='write thrust_fit.png here')
     args = ap.parse_args(argv)
     try:
-        msgs = read_bag(args.bag, (SETPOINT, ODOM, DIAGNOSTICS))
+        timed = read_bag(args.bag, (SETPOINT, ODOM, DIAGNOSTICS, ENGAGED), log_times=True)
     except Exception as exc:          # rosbags raises several unrelated types for bad bags
         print(f'{args.bag}: cannot read the bag: {exc}', file=sys.stderr)
         return 2
+    msgs = {topic: [m for _, m in timed[topic]] for topic in (SETPOINT, ODOM, DIAGNOSTICS)}
     h_used = args.hover_throttle_used or bridge_hover_throttle(msgs[DIAGNOSTICS])
     if h_used is None or not 0.0 < h_used < 1.0:
         print('the hover throttle the bridge used is unknown: no mavlink_bridge diagnostics '
@@ -71,9 +100,13 @@ def main(argv=None) -> int:
     R = np.array([quat_to_rot(cv.quat(m.pose.pose.orientation)) for m in odom])
     v = np.einsum('nij,nj->ni', R, np.array([cv.vec(m.twist.twist.linear) for m in odom]))
     order_c, order_o = np.argsort(t_cmd, kind='stable'), np.argsort(t, kind='stable')
+    windows = engaged_windows(timed[ENGAGED], timed[SETPOINT])
+    if windows is None:
+        print(f'{args.bag}: no {ENGAGED} record: fitting the whole bag, including any time '
+              'the autopilot flew on its own', file=sys.stderr)
     try:
         fit = fit_hover_throttle(t_cmd[order_c], throttle[order_c], t[order_o], v[order_o],
-                                 R[order_o])
+                                 R[order_o], windows)
     except ValueError as exc:
         print(f'{args.bag}: {exc}', file=sys.stderr)
         return 1
