@@ -41,7 +41,7 @@ setup(
             'ros-jazzy-std-srvs',
         ],
         # mcap readers: an independent check of the recorded bags; colcon: the build test
-        'test': ['pytest>=7', 'ruff>=0.4', 'mcap>=1.1', 'mcap-ros2-support>=0.5',
+        'test': ['pytest>=7', 'hypothesis>=6', 'ruff>=0.4', 'mcap>=1.1', 'mcap-ros2-support>=0.5',
                  'colcon-core', 'colcon-ros', 'colcon-python-setup-py'],
     },
     zip_safe=True,

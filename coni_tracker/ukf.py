@@ -119,12 +119,17 @@ def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
 
 def closes_tick(t: float, tick: float, interval: float | None) -> bool:
     """True if a measurement at t, `interval` after the previous one, is the last at or before
-    a control tick k * tick: a tick lies in [t, t + interval), less a quarter interval for
-    jitter. Unknown interval (None): True."""
+    a control tick k * tick: a tick lies in [t - q, t + interval - q), q = a quarter interval
+    (a sample up to q after a tick is that tick's, the tolerance `InputMonitor.caught_up`
+    waits with). The windows of successive samples tile the time axis, so every tick is
+    closed by one sample whatever the phase of the samples against the ticks. Unknown
+    interval (None): True."""
     if interval is None or not interval > 0.0:
         return True
-    next_tick = math.ceil(t / tick - 1e-6) * tick
-    return next_tick < t + 0.75 * interval
+    # [a, b) in ticks, both ends moved back by the same 1e-3 tick: a window's end and the next
+    # window's start, computed apart, round alike, so no tick falls between them
+    a = (t - 0.25 * interval) / tick - 1e-3
+    return math.ceil(a) < math.ceil(a + interval / tick)
 
 
 def confidence(P, gamma_p: float) -> float:

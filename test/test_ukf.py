@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.params import replace
@@ -324,9 +326,28 @@ def test_tick_batched_updates_use_the_mean_at_the_mean_time():
 
 def test_closes_tick_finds_the_last_measurement_at_or_before_each_tick():
     assert [closes_tick(k * 0.005, 0.01, 0.005) for k in range(1, 7)] == [False, True] * 3
-    assert closes_tick(0.0199, 0.01, 0.005) and not closes_tick(0.0201, 0.01, 0.005)
+    assert closes_tick(0.0199, 0.01, 0.005) and closes_tick(0.0201, 0.01, 0.005)  # jitter
+    assert not closes_tick(0.0214, 0.01, 0.005) and not closes_tick(0.0124, 0.01, 0.005)
+    assert closes_tick(0.0174, 0.01, 0.005)          # the next sample is after the tick
     assert all(closes_tick(k * 0.02, 0.01, 0.02) for k in range(1, 5))   # IMU slower than ticks
     assert closes_tick(0.123, 0.01, None)
+
+
+@settings(max_examples=300, deadline=None)
+@given(t0=st.floats(0.0, 2.5e9), ratio=st.sampled_from([1, 2, 4, 5]))
+@example(t0=1.8125, ratio=1)                  # every window boundary on a tick
+@example(t0=1797592698.9009876, ratio=2)      # a system-clock epoch, a tick late in a window
+def test_closes_tick_closes_every_tick_once_at_any_phase_and_epoch(t0, ratio):
+    """Samples `ratio` per tick starting anywhere (a wall-clock epoch of 1.8e9 s, a phase
+    that puts a tick in the last quarter of a sample interval): each tick between the first
+    and the last sample is closed by exactly one of them."""
+    tick = 0.01
+    interval = tick / ratio
+    times = [t0 + k * interval for k in range(40 * ratio)]
+    closing = [t for t in times[1:] if closes_tick(t, tick, interval)]
+    assert len(closing) in (39, 40)          # 40 periods of samples: 39 or 40 ticks inside
+    gaps = np.diff(closing)
+    np.testing.assert_allclose(gaps, tick, atol=1e-6)
 
 
 @pytest.mark.parametrize('jitter, drop', [(0.0, 0.0), (0.0, 0.05), (0.4, 0.0)])
