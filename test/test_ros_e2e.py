@@ -207,4 +207,46 @@ def test_a_stuck_teardown_does_not_keep_the_process():
     _, err = proc.communicate(timeout=60)
     assert SHUTDOWN_GRACE - 0.5 < time.monotonic() - t0 < SHUTDOWN_GRACE + 5.0
     assert proc.returncode == 0
-    assert 'after shutdown (stuck in rclpy or DDS): exiting' in err and 'Traceback' not in err
+    assert 'after the stop (stuck in rclpy or DDS): exiting' in err and 'Traceback' not in err
+
+
+BUSY_NODE = '''
+import sys
+from std_msgs.msg import Float64
+from rclpy.node import Node
+from coni_tracker.nodes.base import run
+
+class Busy(Node):
+    NODE_NAME = 'busy'
+
+    def __init__(self):
+        super().__init__('busy')
+        self.pub = self.create_publisher(Float64, 'busy', 10)
+        self.n = 0
+        self.create_timer(0.0005, self.tick)
+
+    def tick(self):
+        self.pub.publish(Float64(data=float(self.n)))
+        self.get_logger().debug('tick')
+        self.n += 1
+        if self.n == 200:
+            print('up', flush=True)
+
+sys.exit(run(Busy))
+'''
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_signal_stops_the_callbacks_before_the_context_goes(sig):
+    """A timer publishing at 2 kHz and a signal: the spin ends, the node is torn down, then
+    the context: no callback runs on a dead context (no 'Exception in ... callback',
+    no FATAL)."""
+    for _ in range(3):
+        proc = subprocess.Popen([sys.executable, '-c', BUSY_NODE], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == 'up'
+        time.sleep(0.3)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 0, err
+        assert 'Exception' not in err and 'FATAL' not in err and 'Traceback' not in err, err

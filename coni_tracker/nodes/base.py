@@ -524,14 +524,19 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
 
     `node_factory()` returns one node or a list of them (one executor for all, of kind
     `executor`, see `make_executor`). When the last node has a `finished` future (the
-    simulator) the executor spins until it completes. Start-up errors (bad parameter, bad
-    config) are logged as FATAL without a traceback under `name` (default: the factory's
-    NODE_NAME); exit code 2.
+    simulator) the executor spins until it completes. SIGINT/SIGTERM end the spin (within
+    SPIN_SLICE); the executor and the nodes are torn down before the context is shut down,
+    so no callback runs on a dead context. Start-up errors (bad parameter, bad config) are
+    logged as FATAL without a traceback under `name` (default: the factory's NODE_NAME);
+    exit code 2.
     """
-    from coni_tracker.runtime import limit_blas_threads
+    from coni_tracker.runtime import limit_blas_threads, settle_heap
     logger = name or getattr(node_factory, 'NODE_NAME', 'coni_tracker')
-    rclpy.init(args=args)
-    cleaned_up = _start_exit_watchdog(rclpy.get_default_context(), logger)
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stopping = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stopping.set())
+    cleaned_up = _start_exit_watchdog(rclpy.get_default_context(), logger, stopping)
     limit_blas_threads()
     try:
         executor = make_executor(executor)
@@ -546,17 +551,19 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
         nodes = list(built) if isinstance(built, (list, tuple)) else [built]
         for node in nodes:
             executor.add_node(node)
-        spin(executor, getattr(nodes[-1], 'finished', None))
+        settle_heap()
+        spin(executor, getattr(nodes[-1], 'finished', None), stopping)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (StartupError, ParameterException) as exc:
         rclpy.logging.get_logger(logger).fatal(str(exc))
         code = 2
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and not stopping.is_set():
             raise
-        # a signal shut the context down while a callback was publishing: a clean stop
+        # a signal during start-up, or the context shut down by another party: a clean stop
     finally:
+        stopping.set()
         ignore_signals()
         executor.shutdown()
         for node in nodes:
@@ -567,27 +574,26 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
 
 
 SHUTDOWN_GRACE = 3.0
-"""Wall seconds a process may take to finish after its context shut down (signal or end of
-the run) before it exits anyway. In one fresh-clone CI run (2026-12-17) a lockstep demo's
-preprocessor did not exit on SIGINT nor SIGTERM and was killed (rclpy 7.1, EventsExecutor;
-not reproduced in 4 reruns and 53 benchmark runs; cause not found)."""
+"""Wall seconds a process may take to finish after it was asked to stop (signal, end of the
+run, context shut down) before it exits anyway: a teardown stuck in rclpy or DDS must not
+keep the process."""
 
 
-def _start_exit_watchdog(context, logger: str) -> threading.Event:
-    """A thread that exits the process with 0 if it still runs SHUTDOWN_GRACE after `context`
-    shut down and the returned event is not set (set it when the clean-up is done). The
-    node's work is over by then, a stuck spin or teardown must not keep the process, and the
-    clean-up ignores further signals. Says so on stderr, without the logging machinery, which
-    the stuck code may hold."""
+def _start_exit_watchdog(context, logger: str, stopping: threading.Event) -> threading.Event:
+    """A thread that exits the process with 0 if it still runs SHUTDOWN_GRACE after
+    `stopping` was set or `context` shut down and the returned event is not set (set it when
+    the clean-up is done). The node's work is over by then, and the clean-up ignores further
+    signals. Says so on stderr, without the logging machinery, which the stuck code may
+    hold."""
     cleaned_up = threading.Event()
 
     def watch() -> None:
-        while context.ok():
+        while context.ok() and not stopping.is_set():
             if cleaned_up.wait(0.25):
                 return
         if not cleaned_up.wait(SHUTDOWN_GRACE):
             os.write(2, f'[WARN] [{logger}]: still running {SHUTDOWN_GRACE:g} s after '
-                        f'shutdown (stuck in rclpy or DDS): exiting\n'.encode())
+                        f'the stop (stuck in rclpy or DDS): exiting\n'.encode())
             os._exit(0)
     threading.Thread(target=watch, name='exit-watchdog', daemon=True).start()
     return cleaned_up
@@ -597,14 +603,15 @@ SPIN_SLICE = 0.25
 """Wall seconds per spin call of `spin` (how soon a shutdown is noticed at the latest)."""
 
 
-def spin(executor, future=None) -> None:
-    """Spin until `future` completes (None: until shutdown), in slices of SPIN_SLICE.
+def spin(executor, future=None, stopping: threading.Event | None = None) -> None:
+    """Spin until `future` completes (None: until shutdown) or `stopping` is set, in slices
+    of SPIN_SLICE.
 
     The slices matter for the EventsExecutor of rclpy 7.1: its `spin()` and an unbounded
     `spin_until_future_complete` neither return on SIGINT/SIGTERM nor sleep while idle.
     """
     future = future if future is not None else Future()
-    while not future.done():
+    while not future.done() and not (stopping is not None and stopping.is_set()):
         executor.spin_until_future_complete(future, timeout_sec=SPIN_SLICE)
         if not executor.context.ok():
             raise ExternalShutdownException()
