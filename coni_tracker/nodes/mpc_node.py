@@ -7,11 +7,14 @@ setpoint (geometry_msgs/TwistStamped, frame `uav`: twist.angular = FLU body rate
 twist.linear.z = collective mass-normalized thrust [m/s^2], x = y = 0), a per-step status
 (/uav/mpc/status) and the effective config (/uav/mpc/config, latched YAML).
 
-Control ticks are the multiples t_k = k dt of the node clock under use_sim_time (every /clock
-message); on the system clock, each firing of the wall timer is the tick after the previous
-one, t_k = t_{k-1} + dt, unless it comes TIMER_SLACK periods late or more (then the tick is
-the firing's time, and the ticks in between are missed): a firing the machine delays by a
-few ms is that tick, taken late, not a missed one. A due tick is stepped as soon as its inputs
+Control ticks are the multiples t_k = k dt of the node clock: under use_sim_time the period
+each /clock message falls in; on the system clock, each firing of the wall timer is the tick
+after the previous one, t_k = t_{k-1} + dt, unless it comes TIMER_SLACK periods late or more
+(then the tick is the multiple of dt at or before the firing, and the ticks in between are
+missed): a firing the machine delays by a few ms is that tick, taken late, not a missed one.
+Each firing re-arms the timer for the next multiple of dt, so the firings stay on the grid.
+The UKF node publishes its preview for the IMU sample of each k dt (`ukf.closes_tick`), so the
+two agree on the ticks whatever the phase of the timer. A due tick is stepped as soon as its inputs
 have arrived (the relative state at t_k and the platform preview from the IMU sample at t_k,
 judged from each stream's period) or when the wait budget runs out (`input_wait` of wall time;
 `lockstep_timeout` in lockstep mode, where the simulator waits for the setpoint). A stream that
@@ -78,6 +81,8 @@ _EPS = 1e-6
 ENGAGEMENTS = ('none', 'autopilot')
 TIMER_SLACK = 0.9
 """A wall-timer firing up to this many periods late is still the next tick (see above)."""
+MIN_TIMER_DELAY = 1e-4
+"""Shortest re-arm of the tick timer [s] (a tick already due fires at once)."""
 
 
 class MpcNode(DiagnosedNode):
@@ -135,9 +140,9 @@ class MpcNode(DiagnosedNode):
         self.rel_time, self.plat_time = TimeBaseWatch(), TimeBaseWatch()
         self.steps = 0
         self.wait_timeouts = self.late = self.missed = 0
-        self._pending: float | None = None          # tick time waiting for its inputs
+        self._pending: int | None = None            # tick index waiting for its inputs
         self._pending_wall = 0.0
-        self._last_t: float | None = None
+        self._last_k: int | None = None             # index of the last tick stepped
         self._win = _new_window()
         self._setpoint_msg = None                   # reused for publishing
         self._phase = self.supervisor.phase
@@ -327,13 +332,23 @@ class MpcNode(DiagnosedNode):
     def _on_clock(self, msg: Clock) -> None:
         self._tick(stamp_to_sec(msg.clock))
 
+    def _newest(self) -> int | None:
+        """Index of the newest tick taken or pending."""
+        return self._pending if self._pending is not None else self._last_k
+
     def _on_timer(self) -> None:
         now, dt = self.now(), self.cfg.mpc.dt
-        last = self._pending if self._pending is not None else self._last_t
-        if last is not None and -0.5 * dt < now - (last + dt) < TIMER_SLACK * dt:
-            self._tick_at(last + dt)
+        newest = self._newest()
+        if newest is not None and -0.5 * dt < now - (newest + 1) * dt < TIMER_SLACK * dt:
+            self._tick_at(newest + 1)
         else:
-            self._tick_at(now)
+            self._tick(now)
+        # re-armed for the next multiple of dt: the firings stay phase-locked to the grid
+        newest = self._newest()
+        if newest is not None and self._tick_timer is not None:
+            delay = max((newest + 1) * dt - self.now(), MIN_TIMER_DELAY)
+            self._tick_timer.timer_period_ns = int(delay * 1e9)
+            self._tick_timer.reset()
 
     def _restart(self, why: str) -> None:
         """A new time base (restarted simulator, looping bag): start the controller afresh."""
@@ -344,34 +359,36 @@ class MpcNode(DiagnosedNode):
         self.plat_in.reset()
         self._pending_platform.clear()
         self._pending = None
-        self._last_t = None
+        self._last_k = None
         self._wait_timer.cancel()
 
     def _tick(self, now: float) -> None:
-        """The /clock tick: the period of simulated time `now` falls in."""
-        dt = self.cfg.mpc.dt
-        self._tick_at(math.floor(now / dt + _EPS) * dt)
+        """The tick of the period `now` falls in."""
+        self._tick_at(math.floor(now / self.cfg.mpc.dt + _EPS))
 
-    def _tick_at(self, t: float) -> None:
+    def _tick_at(self, k: int) -> None:
+        """Tick k (at k dt): ticks are counted in integers, so a tick is taken once and the
+        grid does not drift at system-clock epochs (where t + dt rounds)."""
         dt = self.cfg.mpc.dt
-        if self._last_t is not None and t < self._last_t - 1.0:
-            self._restart(f'clock jumped back from {self._last_t:.3f} s to {t:.3f} s')
-        newest = self._pending if self._pending is not None else self._last_t
-        if newest is not None and t <= newest + _EPS * dt:
+        if self._last_k is not None and k < self._last_k - round(1.0 / dt):
+            self._restart(f'clock jumped back from {self._last_k * dt:.3f} s to '
+                          f'{k * dt:.3f} s')
+        newest = self._newest()
+        if newest is not None and k <= newest:
             return
         if self._pending is not None:           # inputs still missing, next tick due: go
             self.late += 1
             self._step(self._pending)
-        if self._last_t is not None:
-            self.missed += max(round((t - self._last_t) / dt) - 1, 0)
-        self._pending = t
+        if self._last_k is not None:
+            self.missed += max(k - self._last_k - 1, 0)
+        self._pending = k
         self._pending_wall = time.monotonic()
         if not self._try_step():
             self._wait_timer.timer_period_ns = int(self._budget() * 1e9)
             self._wait_timer.reset()
 
-    def _inputs_ready(self, t: float) -> bool:
-        now, wait = self.now(), self._budget()
+    def _inputs_ready(self, k: int) -> bool:
+        t, now, wait = k * self.cfg.mpc.dt, self.now(), self._budget()
         return (self.rel_in.caught_up(t, now, wait) and self.plat_in.caught_up(t, now, wait))
 
     def _try_step(self) -> bool:
@@ -386,9 +403,10 @@ class MpcNode(DiagnosedNode):
             self.wait_timeouts += 1
             self._step(self._pending)
 
-    def _step(self, t: float) -> None:
+    def _step(self, k: int) -> None:
         self._wait_timer.cancel()
         self._pending = None
+        t = k * self.cfg.mpc.dt
         ctrl = self.controller
         sp = self.supervisor.step(t)
         if not finite(sp.thrust, sp.rates_A):     # never expected: the core guarantees it
@@ -396,7 +414,7 @@ class MpcNode(DiagnosedNode):
         self._setpoint_msg = setpoint_to_msg(sp, self.body_frame_id, self._setpoint_msg)
         self.pub_setpoint.publish(self._setpoint_msg)
         wall = time.monotonic()
-        self._last_t = t
+        self._last_k = k
         self.steps += 1
         rep = self.supervisor.report
         w = self._win
