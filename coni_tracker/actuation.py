@@ -40,20 +40,48 @@ FITS = 5
 """Accepted fits the estimate is the median of."""
 
 
+class _Ring:
+    """The last `capacity` rows of width `width`, oldest first in `rows()` (numpy storage:
+    the fit reads them without building arrays from Python tuples)."""
+
+    def __init__(self, capacity: int, width: int):
+        self._data = np.empty((capacity, width))
+        self._next = self._size = 0
+
+    def __len__(self) -> int:
+        return self._size
+
+    def append(self, row) -> None:
+        self._data[self._next] = row
+        self._next = (self._next + 1) % len(self._data)
+        self._size = min(self._size + 1, len(self._data))
+
+    def last(self) -> np.ndarray:
+        return self._data[self._next - 1]
+
+    def rows(self) -> np.ndarray:
+        if self._size < len(self._data):
+            return self._data[:self._size]
+        return np.concatenate([self._data[self._next:], self._data[:self._next]])
+
+
 class ActuationEstimator:
     """The mean delay of the body-rate response (see the module docstring); `delay` [s] is
     None until the first accepted fit."""
 
     def __init__(self, dt: float, axes: tuple[int, ...] = (0, 1), window: float = 4.0,
-                 period: float = 2.0, max_delay: float = 0.5):
+                 period: float = 2.0, max_delay: float = 0.5, phase: float = 0.0):
         """`axes`: the body axes (0 x roll, 1 y pitch, 2 z yaw) whose responses share one
-        delay."""
+        delay; `phase` [s]: the first fit comes `window` + `phase` after the first update
+        (estimators side by side fit in different periods)."""
         self.dt, self.axes, self.window, self.period = dt, tuple(axes), window, period
+        self.phase = phase
         self.taps = max(2, round(max_delay / dt))
         """M: the impulse response's length in periods (max_delay [s])."""
         span = window + max_delay + 1.0
-        self._commands: deque[tuple[float, ...]] = deque(maxlen=round(span / dt) + 2)
-        self._measured: deque[tuple[float, ...]] = deque(maxlen=round(4 * span / dt))
+        width = 1 + len(self.axes)             # (t, rates of the axes)
+        self._commands = _Ring(round(span / dt) + 2, width)
+        self._measured = _Ring(round(4 * span / dt), width)
         self._next_fit: float | None = None
         self.delay: float | None = None
         """Mean delay of the response [s], the median of the last accepted fits."""
@@ -64,17 +92,17 @@ class ActuationEstimator:
 
     def command(self, t: float, rates_A) -> None:
         """A setpoint's body rates (FLU) [rad/s] at its control tick t [s]."""
-        self._commands.append((t, *(float(rates_A[i]) for i in self.axes)))
+        self._commands.append((t, *(rates_A[i] for i in self.axes)))
 
     def measurement(self, t: float, rates_A) -> None:
         """The vehicle's measured body rates (FLU) [rad/s] at their sample time t [s]."""
-        if not self._measured or t > self._measured[-1][0]:
-            self._measured.append((t, *(float(rates_A[i]) for i in self.axes)))
+        if not self._measured or t > self._measured.last()[0]:
+            self._measured.append((t, *(rates_A[i] for i in self.axes)))
 
     def update(self, now: float) -> bool:
         """Fit when due; True when a fit was accepted."""
         if self._next_fit is None:
-            self._next_fit = now + self.window
+            self._next_fit = now + self.window + self.phase
         if now < self._next_fit:
             return False
         self._next_fit = now + self.period
@@ -92,8 +120,8 @@ class ActuationEstimator:
         """(mean delay, static gain, R^2) over the window, or None."""
         if len(self._measured) < 10 or len(self._commands) < self.taps + 10:
             return None
-        cmd = np.array(self._commands)
-        meas = np.array(self._measured)
+        cmd = self._commands.rows()
+        meas = self._measured.rows()
         t_end = min(cmd[-1, 0], meas[-1, 0])
         grid = np.arange(t_end - self.window, t_end, self.dt)
         m = self.taps

@@ -86,7 +86,7 @@ class CgsMpcController:
         self.actuation = self.yaw_actuation = None
         if cfg.mpc.latency_estimate:
             self.actuation = ActuationEstimator(cfg.mpc.dt, axes=(0, 1))
-            self.yaw_actuation = ActuationEstimator(cfg.mpc.dt, axes=(2,))
+            self.yaw_actuation = ActuationEstimator(cfg.mpc.dt, axes=(2,), phase=1.0)
         m = cfg.mpc
         n = (min(m.horizon, math.ceil(m.preview_time / m.dt - 1e-9) + 1)
              if m.preview == 'extrapolate' else 1)
@@ -98,6 +98,7 @@ class CgsMpcController:
         self._applied: tuple | None = None   # (A0, B0, c0, u applied) of the previous step
         self._used: PlatformEstimate | None = None   # the previous step's platform estimate
         self._prepared: _Prepared | None = None
+        self._identify_t: float | None = None  # the tick whose actuation fits are due
         self._filter_predicted = False       # the filter is at this step's time already
         self._new_state = False
         self.activity = 0.0                  # recent fraction of clipped setpoints
@@ -163,14 +164,23 @@ class CgsMpcController:
         return float(min(self.cfg.mpc.tighten_gain * sigma, self.cfg.mpc.tighten_max))
 
     def prepare(self) -> None:
-        """Prepare the next step now (mpc.prepare_ahead): its QP from the platform estimate
-        the previous step used, and the relative-state filter's prediction over the period;
-        call it between steps, when there is time. `step` does it itself when it was not
-        called, with the same result."""
+        """Prepare the next step now: the actuation fits that are due and (mpc.prepare_ahead)
+        its QP from the platform estimate the previous step used and the relative-state
+        filter's prediction over the period; call it between steps, when there is time.
+        `step` does it itself when it was not called, with the same result."""
+        self._identify()
         if (self.cfg.mpc.prepare_ahead and self._prepared is None
                 and self._used is not None):
             self._prepared = self._prepare(self._used, self.cfg.mpc.dt)
             self._predict_filter()
+
+    def _identify(self) -> None:
+        """The actuation estimators' fits due at the last step's tick (each a few ms: off
+        the path from the relative state to the setpoint)."""
+        if self._identify_t is not None:
+            for estimator in (self.actuation, self.yaw_actuation):
+                estimator.update(self._identify_t)
+            self._identify_t = None
 
     def _predict_filter(self) -> None:
         """The relative-state filter's prediction with the previous step's model and input."""
@@ -255,7 +265,7 @@ class CgsMpcController:
         if self.actuation is not None:
             for estimator in (self.actuation, self.yaw_actuation):
                 estimator.command(t, sp.rates_A)
-                estimator.update(t)
+            self._identify_t = t
         # the filter carries d as a state: predict with the [p, v] model's affine term less
         # B d; it stays at the measurement's time, so with the thrust that acted then
         self._applied = (qp.A_pv, qp.B_pv, qp.B_pv @ (g - d),
