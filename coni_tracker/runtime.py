@@ -1,11 +1,12 @@
-"""Process set-up for real-time use: single-threaded BLAS, a settled heap.
+"""Process set-up for real-time use: single-threaded BLAS, start-up work done before the loop.
 
 The controller's matrices are small (<= 75 x 75); multi-threaded BLAS on them costs more in
 thread hand-off than it gains, and on a loaded 2-core computer it was measured 7x slower
 (scipy's DARE: 5.0 ms vs 0.7 ms). Entry points call `limit_blas_threads` once at start-up
-and `settle_heap` once the nodes are built.
+and `settle_before_loop` once the nodes are built.
 """
 import gc
+import inspect
 
 import numpy  # noqa: F401  (load numpy's and scipy's BLAS before limiting them)
 import scipy.linalg  # noqa: F401
@@ -18,10 +19,13 @@ def limit_blas_threads(n: int = 1) -> list[int]:
     return [pool['num_threads'] for pool in threadpool_info()]
 
 
-def settle_heap() -> None:
-    """Collect once and move every object alive now (modules, message classes, the nodes) to
-    the permanent generation (`gc.freeze`): later collections scan only what the loop itself
-    allocates. A full collection of a ROS process's start-up heap takes 20-50 ms on this
-    class of computer, a stall of several control ticks."""
+def settle_before_loop() -> None:
+    """What start-up would otherwise leave to the first control ticks, done once the nodes
+    are built: collect once and move every object alive now (modules, message classes, the
+    nodes) to the permanent generation (`gc.freeze`), so later collections scan only what the
+    loop allocates (a full collection of a ROS process's start-up heap takes 20-50 ms on a
+    2-core x86 computer, several ticks); and fill `inspect`'s module cache, which rclpy's
+    logger walks at its first message (0.1 s)."""
+    inspect.getframeinfo(inspect.currentframe())
     gc.collect()
     gc.freeze()

@@ -156,9 +156,9 @@ def main(argv=None) -> int:
     log(f'{args.url}, hover throttle {args.hover_throttle:g}, physics '
         f'{cfg.physics_rate:g} Hz, realtime factor {args.realtime_factor:g}: on the ground, '
         f'{sitl.endpoint.mode}, disarmed')
-    from coni_tracker.runtime import limit_blas_threads, settle_heap
+    from coni_tracker.runtime import limit_blas_threads, settle_before_loop
     limit_blas_threads()
-    settle_heap()
+    settle_before_loop()
     try:
         sitl.run(lambda: stop['signal'] is not None)
     finally:

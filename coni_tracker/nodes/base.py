@@ -456,9 +456,12 @@ class DiagnosedNode(Node):
         """A raw-message callback that decodes the CDR with rosbags' decoder and calls
         `callback` with the result, an object with the message's fields (what the conversions
         read); rclpy builds its message objects 3-4x slower (Odometry 132 vs 29 us, Imu 66 vs
-        22 us on the 2026-12-16 host), and on the sensor path that is latency. A message that
-        does not decode is dropped and counted (`undecodable`)."""
-        deserialize, name = _typestore().deserialize_cdr, ros_type_name(msg_type)
+        22 us on a 2-core x86 computer), and on the sensor path that is latency. The decoder
+        is generated here, not at the first message (that takes up to 0.1 s, a stall in
+        flight). A message that does not decode is dropped and counted (`undecodable`)."""
+        store, name = _typestore(), ros_type_name(msg_type)
+        store.get_msgdef(name)               # generates and caches the decoder
+        deserialize = store.deserialize_cdr
 
         def on_raw(cdr: bytes) -> None:
             try:
@@ -530,7 +533,7 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
     logged as FATAL without a traceback under `name` (default: the factory's NODE_NAME);
     exit code 2.
     """
-    from coni_tracker.runtime import limit_blas_threads, settle_heap
+    from coni_tracker.runtime import limit_blas_threads, settle_before_loop
     logger = name or getattr(node_factory, 'NODE_NAME', 'coni_tracker')
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stopping = threading.Event()
@@ -551,7 +554,7 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
         nodes = list(built) if isinstance(built, (list, tuple)) else [built]
         for node in nodes:
             executor.add_node(node)
-        settle_heap()
+        settle_before_loop()
         spin(executor, getattr(nodes[-1], 'finished', None), stopping)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
