@@ -47,8 +47,8 @@ def last_diagnostics(bag: Path, node: str) -> dict:
 
 
 def check_flight(run: dict, rate_max_rp: float = 3.8) -> dict:
-    """Take-off to landing, tracking within the bounds, every tick answered, no watchdog
-    trip; returns the figures."""
+    """Take-off to landing, tracking within the bounds on the full non-inertial model (the
+    platform estimate fresh), every tick answered, no watchdog trip; returns the figures."""
     m, s = run['metrics'], run['series']
     assert 'landed and disarmed' in run['stderr']
     half = len(s['t']) // 2
@@ -57,11 +57,13 @@ def check_flight(run: dict, rate_max_rp: float = 3.8) -> dict:
     figures = {'ss_rmse': m['ss_rmse'], 'settled_max': float(err[half:].max()),
                'rate_limited': float(np.mean(rates >= 0.999 * rate_max_rp)),
                'ticks': m['steps'] / m['steps_expected'], 'warnings': m['warnings'],
+               'static_gravity': m['mode_fraction']['static_gravity'],
                'watchdog_trips': int(run['bridge'].get('watchdog trips', -1))}
     print(f'flight: {figures}')
     assert figures['ss_rmse'] <= SETTLED_RMSE, figures
     assert figures['settled_max'] <= SETTLED_MAX, figures
     assert figures['rate_limited'] < RATE_LIMITED, figures
     assert figures['watchdog_trips'] == 0, figures
+    assert figures['static_gravity'] <= 0.01, figures   # the platform estimate in every step
     assert m['warnings'] == [], figures          # >= 99 % of the ticks, <= 1 % missed or late
     return figures
