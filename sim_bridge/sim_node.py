@@ -45,8 +45,9 @@ UAV link (`uav_link`):
            on the system clock only (an autopilot flies in real time: a simulated clock that
            slips when the machine is busy would stall the controller while the UAV flies on):
            every stamp, /clock included, is the ROS system time, scenario time 0 at the start,
-           and the simulation never slips behind it. The graph is ready once odometry has
-           arrived. The simulator's own UAV is not integrated.
+           and the simulation is paced by that clock (not the monotonic one, which a clock
+           adjustment leaves apart from the stamps) and never slips behind it. The graph is
+           ready once odometry has arrived. The simulator's own UAV is not integrated.
 """
 from __future__ import annotations
 
@@ -443,7 +444,10 @@ class SimNode(DiagnosedNode):
     def _on_realtime(self) -> None:
         if self.state != 'running':
             return
-        target = (time.monotonic() - self._wall0) * self.rt_factor
+        if self.uav_link == 'external':     # stamps are system time: keep to that clock
+            target = self.get_clock().now().nanoseconds * 1e-9 - self._origin
+        else:
+            target = (time.monotonic() - self._wall0) * self.rt_factor
         n = 0
         while self.sim.t + self.rt_step <= target + _EPS and n < MAX_CATCH_UP:
             step = min(self.rt_step, self.scenario.duration - self.sim.t)
