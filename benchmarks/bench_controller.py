@@ -8,10 +8,10 @@ ms; the part of it between the period's data and its setpoint (the IMU samples a
 the QP is prepared after the setpoint, as mpc_node does: mpc.prepare_ahead); its MPC part,
 OSQP iterations, and the realtime factor of a full closed-loop scenario (simulator included)
 on one core. `--split` adds a pass with the main parts timed in the loop (mean ms per
-step; the timers add a few percent). The first line holds host-speed yardsticks: the same code's
-step time scales with the small-numpy figure across VMs (2026-12-16: 0.65-0.69 s and 32 us on a
-host where 3275638's code took 6.9 ms against 2.6 ms on 2026-12-12; step median 1.7-1.8 ms
-there after that day's third session).
+step; the timers add a few percent). The first line holds host-speed yardsticks (seconds per
+10^7 Python additions, microseconds per small numpy call): the same code's step time scales
+with the small-numpy figure across hosts, so figures from different machines can be compared.
+Current figures: docs/benchmarks.md.
 """
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ returned, measured by the bridge and reported per 1 s window in its /diagnostics
 the window medians and the worst window p99) and the end-to-end latency (publish in this
 process -> datagram received here: median / p99 / max), which also holds the DDS hop and the
 executor's dispatch that every ROS subscriber of the setpoint pays, on the direct path too.
-Targets (issue 4, for the added latency): median <= 1 ms, p99 <= 5 ms, >= 99.5 % forwarded.
+Targets for the added latency: median <= 1 ms, p99 <= 5 ms, >= 99.5 % forwarded.
 The last line is JSON.
 """
 from __future__ import annotations

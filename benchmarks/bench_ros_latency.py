@@ -12,9 +12,8 @@ leaving the simulator to the setpoint reaching a subscriber (IMU -> preprocessor
 MPC -> probe, four DDS hops and the three computations). The report also gives the same
 difference of the writers' source times (simulator -> MPC publish, one host clock).
 The probe takes its queued messages every PROBE_READ_EVERY seconds, without an executor
-(0.02-0.03 CPU-s per simulated second): an executor woken by every message took 0.2 CPU-s
-per second at the moments the nodes work, on two cores, and added 0.1-0.5 ms to the medians
-(2026-12-17, six interleaved pairs).
+(0.02-0.03 CPU-s per simulated second): an executor woken by every message would compete
+with the nodes for the cores at the moments they work and add to the figures it measures.
 
 CPU: user + system time of each node process (from /proc) and of this probe over the
 simulated run, per simulated second (less load-dependent than the latency).

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""How the `full` controller's tracking RMSE scales with sensor noise (issue: x4 noise target).
+"""How the `full` controller's tracking RMSE scales with sensor noise (the x4 noise case).
 
 Step 1 (scaling): `full` on the six shipped scenarios at noise scales 0 (noise-free), 0.5, 1, 2, 4;
 per scale the mean RMSE over seeds, the noise-driven part sqrt(RMSE^2 - RMSE_0^2), its log-log
