@@ -9,6 +9,8 @@ preprocess:  # UGV IMU -> platform motion at the G origin (Fig. 2, eq. 2.2).
   accel_bias: [0.0, 0.0, 0.0]  # known accel bias (IMU frame) [m/s^2] range [-5.0, 5.0]
   bias_calibration_s: 0.0  # average the gyro over this initial time at rest as bias [s] range [0.0, 60.0]
   max_gap_s: 0.1  # a sample gap longer than this resets the derivative filter [s] range [0.001, 10.0]
+  gyro_max: 35.0  # largest plausible gyro reading per axis (a 2000 deg/s IMU saturates at 34.9); larger samples are refused [rad/s] range [0.1, 1000.0]
+  accel_max: 160.0  # largest plausible accelerometer reading per axis (16 g); larger samples are refused [m/s^2] range [1.0, 10000.0]
   lever_arm_in: preprocessor  # where lever-arm compensation happens: before the UKF (paper eq. 2.2) or in the UKF measurement model one of ['preprocessor', 'ukf']
 ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
   sigma_omega: 0.15  # gyro noise std (5.1.1) [rad/s] range [0.0001, 10.0]
@@ -87,6 +89,9 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   tighten_max: 3.0  # largest tightening [m/s^2] range [0.0, 50.0]
   platform_timeout: 0.2  # older platform estimates fall back to static gravity [s] range [0.01, 10.0]
   state_timeout: 0.1  # older relative states give a hold setpoint (hover, no rates) [s] range [0.01, 10.0]
+  future_skew: 0.5  # a relative state or platform estimate stamped further ahead of the control tick is refused (a clock that is not ours) [s] range [0.0, 10.0]
+  position_max: 100.0  # largest plausible relative position |p_G_A| and reference distance; beyond it a relative state or reference is refused [m] range [0.1, 10000.0]
+  speed_max: 50.0  # largest plausible relative speed |v_G_A|; beyond it a relative state is refused [m/s] range [0.1, 1000.0]
   latency: 0.0  # setpoint-to-actuation delay to compensate (the link, the autopilot's rate loop and the motors: the mean delay of the body rates' response) on top of the relative state's age, measured from its stamp at every step; the relative state and attitude are predicted over the setpoints in flight (coni_tracker/latency.py). With latency_estimate: the value until the first estimate [s] range [0.0, 0.2]
   latency_estimate: false  # estimate the setpoint-to-actuation delay online from the commanded and the measured body rates (coni_tracker/actuation.py) and cap each attitude gain at 0.4 / its axis's delay (roll/pitch from latency until the first estimate; yaw estimated on its own)
   direct_solve: true  # when the unconstrained optimum (one Cholesky solve) satisfies every constraint it is the QP's exact solution and OSQP is skipped; off: OSQP every step

@@ -42,6 +42,12 @@ class PreprocessConfig:
                                       'average the gyro over this initial time at rest as bias')
     max_gap_s: float = param(0.1, 0.001, 10.0, 's',
                              'a sample gap longer than this resets the derivative filter')
+    gyro_max: float = param(35.0, 0.1, 1000.0, 'rad/s',
+                            'largest plausible gyro reading per axis (a 2000 deg/s IMU '
+                            'saturates at 34.9); larger samples are refused')
+    accel_max: float = param(160.0, 1.0, 10000.0, 'm/s^2',
+                             'largest plausible accelerometer reading per axis (16 g); larger '
+                             'samples are refused')
     lever_arm_in: str = param('preprocessor', choices=('preprocessor', 'ukf'),
                               doc='where lever-arm compensation happens: before the UKF '
                                   '(paper eq. 2.2) or in the UKF measurement model')
@@ -196,6 +202,15 @@ class MpcConfig:
                                     'older platform estimates fall back to static gravity')
     state_timeout: float = param(0.1, 0.01, 10.0, 's',
                                  'older relative states give a hold setpoint (hover, no rates)')
+    future_skew: float = param(0.5, 0.0, 10.0, 's',
+                               'a relative state or platform estimate stamped further ahead '
+                               'of the control tick is refused (a clock that is not ours)')
+    position_max: float = param(100.0, 0.1, 1e4, 'm',
+                                'largest plausible relative position |p_G_A| and reference '
+                                'distance; beyond it a relative state or reference is refused')
+    speed_max: float = param(50.0, 0.1, 1e3, 'm/s',
+                             'largest plausible relative speed |v_G_A|; beyond it a relative '
+                             'state is refused')
     latency: float = param(0.0, 0.0, 0.2, 's',
                            'setpoint-to-actuation delay to compensate (the link, the '
                            'autopilot\'s rate loop and the motors: the mean delay of the body '

@@ -27,6 +27,7 @@ from coni_tracker.mpc import LtvMpc, MpcSolution, PreparedQp, affine_term, platf
 from coni_tracker.platform import PlatformPipeline
 from coni_tracker.relative_filter import RelativeStateFilter
 from coni_tracker.scheduling import GainScheduler, Weights
+from coni_tracker.stamps import REBASED, REFUSED, StampOrder
 from coni_tracker.types import ImuSample, PlatformEstimate, RelativeState, Setpoint
 
 ACTIVITY_WINDOW_S = 1.0  # averaging time of the constraint-activity signal
@@ -99,6 +100,8 @@ class CgsMpcController:
         self._used: PlatformEstimate | None = None   # the previous step's platform estimate
         self._prepared: _Prepared | None = None
         self._identify_t: float | None = None  # the tick whose actuation fits are due
+        self._last_tick: float | None = None   # t of the last step
+        self._state_order = StampOrder()
         self._filter_predicted = False       # the filter is at this step's time already
         self._new_state = False
         self.activity = 0.0                  # recent fraction of clipped setpoints
@@ -113,28 +116,55 @@ class CgsMpcController:
         self._filter_predicted = False
         self.activity = 0.0
 
-    def set_reference(self, p_ref_G, yaw_ref_G: float = 0.0) -> None:
+    def valid_reference(self, p_ref_G, yaw_ref_G) -> bool:
+        """A finite 3-vector no further than mpc.position_max, and a finite yaw."""
         p = np.asarray(p_ref_G, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)) or not np.isfinite(yaw_ref_G):
+        return (p.shape == (3,) and finite(p, yaw_ref_G)
+                and float(np.linalg.norm(p)) <= self.cfg.mpc.position_max)
+
+    def set_reference(self, p_ref_G, yaw_ref_G: float = 0.0) -> None:
+        if not self.valid_reference(p_ref_G, yaw_ref_G):
             self.rejected += 1
             return
-        self.p_ref, self.yaw_ref = p, float(yaw_ref_G)
+        self.p_ref, self.yaw_ref = np.asarray(p_ref_G, dtype=float), float(yaw_ref_G)
 
     def set_relative_state(self, rs: RelativeState) -> bool:
-        """Accept a finite, time-ordered relative state; otherwise count it and return False."""
-        p, v, q = (np.asarray(a, dtype=float) for a in (rs.p_G_A, rs.v_G_A, rs.q_G_A))
-        newer = self.state is None or rs.t > self.state.t
-        if not (finite(rs.t, p, v, q) and newer and p.shape == v.shape == (3,) and q.shape == (4,)
-                and float(q @ q) > 0.25):
+        """Accept a plausible, time-ordered relative state; otherwise count it and return
+        False. Plausible: finite, p and v 3-vectors within mpc.position_max and
+        mpc.speed_max, q a 4-vector of norm 0.5-2 (normalised here), stamped no more than
+        mpc.future_skew after the last control tick. A run of time-ordered states all older
+        than the last accepted one is a new time base (`StampOrder`): the controller starts
+        afresh on it (`reset`)."""
+        m = self.cfg.mpc
+        try:
+            p, v, q = (np.asarray(a, dtype=float) for a in (rs.p_G_A, rs.v_G_A, rs.q_G_A))
+            t = float(rs.t)
+        except (TypeError, ValueError):
             self.rejected += 1
             return False
-        self.state = rs
+        plausible = (p.shape == v.shape == (3,) and q.shape == (4,) and finite(t, p, v, q)
+                     and float(np.linalg.norm(p)) <= m.position_max
+                     and float(np.linalg.norm(v)) <= m.speed_max
+                     and 0.5 <= float(np.linalg.norm(q)) <= 2.0
+                     and (self._last_tick is None or t <= self._last_tick + m.future_skew))
+        order = self._state_order.accept(t) if plausible else REFUSED
+        if order == REFUSED:
+            self.rejected += 1
+            return False
+        if order == REBASED:
+            self.reset()
+        self.state = RelativeState(t, p, v, q / np.linalg.norm(q))
         self._new_state = True
         return True
 
     def set_platform(self, est: PlatformEstimate | None) -> None:
-        if est is not None:
-            self.platform = est
+        """The platform estimate the next steps use; a non-finite one is refused (counted)."""
+        if est is None:
+            return
+        if not finite(est.t, est.omega_G, est.alpha_G, est.a_app_G, est.P):
+            self.rejected += 1
+            return
+        self.platform = est
 
     def set_body_rates(self, t: float, rates_A) -> None:
         """The vehicle's measured body rates (FLU) [rad/s] at their sample time t, for the
@@ -208,7 +238,8 @@ class CgsMpcController:
         cfg = self.cfg
         rs = self.state
         report = StepReport(t=t)
-        if rs is None or t - rs.t > cfg.mpc.state_timeout:
+        self._last_tick = t
+        if rs is None or not -cfg.mpc.future_skew <= t - rs.t <= cfg.mpc.state_timeout:
             hover = np.linalg.norm(self.platform.a_app_G) if self.platform else GRAVITY
             sp = self.mapper.hold(t, hover)
             self.latency.record(sp, sp.thrust * E3)
@@ -218,7 +249,8 @@ class CgsMpcController:
             self.report = report
             return sp
         est = self.platform
-        fresh = est is not None and t - est.t <= cfg.mpc.platform_timeout
+        fresh = (est is not None
+                 and -cfg.mpc.future_skew <= t - est.t <= cfg.mpc.platform_timeout)
         if not fresh:
             est = _STATIC
         report.mode = 'mpc' if fresh else 'static_gravity'

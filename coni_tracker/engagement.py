@@ -99,10 +99,10 @@ class FlightSupervisor:
 
     def set_reference(self, p_ref_G, yaw_ref_G: float = 0.0) -> None:
         """The target; during the approach the path bends to it from where it is now."""
-        p = np.asarray(p_ref_G, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)) or not math.isfinite(yaw_ref_G):
+        if not self.controller.valid_reference(p_ref_G, yaw_ref_G):
             self.controller.rejected += 1
             return
+        p = np.asarray(p_ref_G, dtype=float)
         if self.phase == 'approach':
             self._p0 = np.array(self.controller.p_ref, dtype=float)
             self._v0 = np.zeros(3)

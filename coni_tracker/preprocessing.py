@@ -21,6 +21,7 @@ import numpy as np
 from coni_tracker.config import PreprocessConfig
 from coni_tracker.frames import cross, rpy_to_rot
 from coni_tracker.linalg import finite
+from coni_tracker.stamps import REBASED, REFUSED, StampOrder
 from coni_tracker.types import ImuSample, PlatformMeasurement
 
 
@@ -69,9 +70,13 @@ class ImuPreprocessor:
             `gyro_bias_IMU` is replaced by the calibration mean once calibration ends.
         tau: derivative-filter time constant 1 / (2 pi alpha_cutoff_hz) [s].
         omega_G, alpha_G: derivative-filter state (last bias-removed gyro in G, alpha_meas).
-        rejected: samples refused (non-finite values or a non-increasing timestamp).
-        rejected_nonfinite, rejected_time: the two causes of `rejected`.
+        rejected: samples refused (non-finite, of the wrong shape, implausible or out of
+            time order).
+        rejected_nonfinite, rejected_implausible, rejected_time: the causes of `rejected`
+            (implausible: a reading beyond `gyro_max` / `accel_max`, or not a 3-vector).
         resets: derivative-filter restarts after a gap longer than `max_gap_s`.
+        order: the stamps' time order (`coni_tracker.stamps.StampOrder`); `order.rebased`
+            counts the times the stream was taken onto a new time base.
         calibrating: True while the initial gyro-bias average is being taken.
     """
 
@@ -83,7 +88,9 @@ class ImuPreprocessor:
         self.accel_bias_IMU = np.asarray(cfg.accel_bias, dtype=float)
         self.tau = 1.0 / (2.0 * math.pi * cfg.alpha_cutoff_hz)
         self.rejected_nonfinite = 0
+        self.rejected_implausible = 0
         self.rejected_time = 0
+        self.order = StampOrder()
         self.resets = 0
         self.calibrating = cfg.bias_calibration_s > 0.0
         self._cal_t0: float | None = None
@@ -95,7 +102,7 @@ class ImuPreprocessor:
 
     @property
     def rejected(self) -> int:
-        return self.rejected_nonfinite + self.rejected_time
+        return self.rejected_nonfinite + self.rejected_implausible + self.rejected_time
 
     def reset(self) -> None:
         """Forget the derivative-filter state (the next sample only re-initialises it)."""
@@ -105,10 +112,12 @@ class ImuPreprocessor:
     def update(self, sample: ImuSample) -> PlatformMeasurement | None:
         """Process one sample; return the measurement at the G origin, or None.
 
-        None is returned for a rejected sample (non-finite value, timestamp not after the last
-        accepted one: counted in `rejected`), while the gyro bias is being calibrated, and for
-        the first sample after start or after a gap > max_gap_s (it only initialises the
-        derivative filter; alpha is undefined there).
+        None is returned for a rejected sample (non-finite or implausible value, timestamp
+        not after the last accepted one: counted in `rejected`; a run of time-ordered samples
+        all older than the last accepted one is a new time base, `StampOrder`), while the gyro
+        bias is being calibrated, and for the first sample after start, after a gap >
+        max_gap_s or on a new time base (it only initialises the derivative filter; alpha is
+        undefined there).
 
         alpha_meas: the gyro rate is taken as linear between samples (first-order hold) and
         passed through the first-order filtered derivative H(s) = s / (tau s + 1). The exact
@@ -135,15 +144,27 @@ class ImuPreprocessor:
         exactly, so `coni_tracker.ukf.PlatformUkf` removes it with the alpha_meas x r cross
         term of R. Doing the compensation in the UKF (lever_arm_in = 'ukf') is equivalent.
         """
-        t = float(sample.t)
-        gyro = np.asarray(sample.gyro, dtype=float)
-        accel = np.asarray(sample.accel, dtype=float)
+        try:
+            t = float(sample.t)
+            gyro = np.asarray(sample.gyro, dtype=float)
+            accel = np.asarray(sample.accel, dtype=float)
+        except (TypeError, ValueError):          # not numbers at all
+            self.rejected_implausible += 1
+            return None
         if not finite(t, gyro, accel):
             self.rejected_nonfinite += 1
             return None
-        if self.t is not None and t <= self.t:
+        if (gyro.shape != (3,) or accel.shape != (3,)
+                or np.max(np.abs(gyro)) > self.cfg.gyro_max
+                or np.max(np.abs(accel)) > self.cfg.accel_max):
+            self.rejected_implausible += 1
+            return None
+        order = self.order.accept(t)
+        if order == REFUSED:
             self.rejected_time += 1
             return None
+        if order == REBASED:
+            self.t = None              # the derivative filter starts again on this time base
 
         if self.calibrating:
             if self._cal_t0 is None:

@@ -20,6 +20,7 @@ from coni_tracker.frames import skew
 from coni_tracker.linalg import finite, solve_right_spd, upper_cholesky
 from coni_tracker.noise_monitor import NoiseMonitor
 from coni_tracker.preprocessing import alpha_meas_noise_std, compensation
+from coni_tracker.stamps import REBASED, StampOrder
 from coni_tracker.types import PlatformEstimate, PlatformMeasurement
 
 DIM_X = 9
@@ -251,9 +252,11 @@ class PlatformUkf:
         r_G: (3,) IMU lever arm in G [m].
         t: filter time [s] (time of x, P); t_meas: time of the last accepted measurement.
         update_period: tick of the batched updates [s]; 0: one update per measurement.
-        updates, filter_updates, rejected, resets, repairs: counters (accepted measurements,
-            filter updates (initialisations included), refused measurements,
-            re-initialisations after a gap > reset_gap_s, nearest-SPD repairs of P).
+        updates, filter_updates, rejected, resets, repairs, divergences: counters (accepted
+            measurements, filter updates (initialisations included), refused measurements,
+            re-initialisations after a gap > reset_gap_s or on a new time base
+            (`StampOrder`), nearest-SPD repairs of P, restarts after an update that failed
+            or left x or P non-finite).
         kf: the underlying filterpy `UnscentedKalmanFilter`.
     """
 
@@ -299,6 +302,8 @@ class PlatformUkf:
         self.filter_updates = 0
         self.rejected = 0
         self.resets = 0
+        self.divergences = 0
+        self._order = StampOrder()
         self.repairs = 0
         self.steps_detected = 0
         self.priors_ahead = 0         # filter updates whose prediction was made ahead
@@ -523,8 +528,14 @@ class PlatformUkf:
             self.updates += 1
             return True
         if meas.t <= self.t_meas or meas.t < self.t:
-            self.rejected += 1
-            return False
+            if self._order.accept(meas.t) != REBASED:
+                self.rejected += 1
+                return False
+            self.resets += 1                    # a new time base: start again from here
+            self.initialise(meas)
+            self.updates += 1
+            return True
+        self._order.accept(meas.t)
         interval = meas.t - self.t_meas
         if interval > self.cfg.reset_gap_s:
             self.resets += 1
@@ -540,7 +551,15 @@ class PlatformUkf:
             self._prepare_prior(meas.t + interval, interval)
             return True
         batch, self._batch = self._batch, []
-        self._filter_update(batch[0] if len(batch) == 1 else _mean(batch), len(batch))
+        meas = batch[0] if len(batch) == 1 else _mean(batch)
+        try:
+            self._filter_update(meas, len(batch))
+            diverged = not finite(self.kf.x, self.kf.P)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            diverged = True
+        if diverged:                 # never expected from plausible inputs: start again
+            self.divergences += 1
+            self.initialise(meas)
         return True
 
     def _filter_update(self, meas: PlatformMeasurement, n: int) -> None:

@@ -23,7 +23,6 @@ from coni_tracker.nodes.base import (
     ConfigParameters,
     DiagnosedNode,
     InputMonitor,
-    TimeBaseWatch,
     declare,
     refuse_changes,
     run,
@@ -46,7 +45,7 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.add_on_set_parameters_callback(refuse_changes(['frame_id']))
         self.pre = ImuPreprocessor(self.params.cfg.preprocess)
         self.imu_in = InputMonitor('imu', stale)
-        self.time_base = TimeBaseWatch()
+        self.time_base_restarts = 0
         self.dropped_before = np.zeros(2, dtype=int)   # core counters of replaced objects
         self.published = 0
         self._rejected_seen = 0
@@ -67,10 +66,11 @@ class ImuPreprocessorNode(DiagnosedNode):
 
     def _on_imu(self, msg: Imu) -> None:
         sample = imu_sample_from_msg(msg)
-        backwards = self.pre.rejected_time
+        rebased = self.pre.order.rebased
         meas = self.pre.update(sample)
-        if self.time_base.observe(self.pre.rejected_time > backwards):
+        if self.pre.order.rebased > rebased:      # the IMU's clock went back for good
             self.get_logger().warning('IMU time went back for good: preprocessor restarted')
+            self.time_base_restarts += 1
             self._reconfigure(self.params.cfg, quiet=True)
             meas = self.pre.update(sample)
         if self.pre.rejected > self._rejected_seen:
@@ -93,7 +93,8 @@ class ImuPreprocessorNode(DiagnosedNode):
         values.update({
             'rejected non-finite': int(self.dropped_before[0] + self.pre.rejected_nonfinite),
             'rejected out-of-order': int(self.dropped_before[1] + self.pre.rejected_time),
-            'time-base restarts': self.time_base.restarts,
+            'rejected implausible': int(self.pre.rejected_implausible),
+            'time-base restarts': self.time_base_restarts,
             'filter resets (gaps)': self.pre.resets,
             'calibrating gyro bias': self.pre.calibrating,
             'published': self.published,

@@ -189,7 +189,8 @@ class UkfNode(DiagnosedNode):
         if ukf is not None:
             values.update({'initialised': ukf.initialised, 'updates': ukf.updates,
                            'rejected by filter': ukf.rejected, 'resets (gaps)': ukf.resets,
-                           'covariance repairs': ukf.repairs})
+                           'covariance repairs': ukf.repairs,
+                           'divergence restarts': ukf.divergences})
             if ukf.initialised:
                 values['confidence c_ukf'] = float(ukf.confidence())
                 values['trace P'] = float(np.trace(ukf.P))
