@@ -41,7 +41,8 @@ UAV link (`uav_link`):
            relative-state sample (eqs.
            1.1-1.2) at its own stamp (the autopilot's sample time, mapped to this clock by
            the bridge), with the UGV truth of that time: the relative state is as old as the
-           odometry, and the controller sees that age; /sim/uav/odom republishes it. Real time
+           odometry, and the controller sees that age; /sim/uav/odom republishes it on the truth
+           grid, carried at constant velocity from its own stamp (at most 0.2 s). Real time
            on the system clock only (an autopilot flies in real time: a simulated clock that
            slips when the machine is busy would stall the controller while the UAV flies on):
            every stamp, /clock included, is the ROS system time, scenario time 0 at the start,
@@ -102,6 +103,8 @@ MAVLINK_POLL = 0.002
 STAMP_TOLERANCE = 0.5e-3
 """Lockstep over MAVLink: time_boot_ms has 1 ms resolution."""
 MAX_CATCH_UP = 20
+MAX_TRUTH_EXTRAPOLATION = 0.2
+"""external: longest time [s] the UAV's ground truth is carried forward to a truth stamp."""
 """Real-time mode: most simulation steps per timer callback when behind the wall clock; beyond
 that the simulation slips (runs slower than real time) instead of bursting."""
 
@@ -506,7 +509,11 @@ class SimNode(DiagnosedNode):
         else:
             g = self.sim.ugv_truth()
             if self.uav_external is not None:
-                _, p, v, _, omega, q = self.uav_external
+                # the latest UAV state, carried at constant velocity to this stamp: the
+                # autopilot's states arrive in bursts, and a held one read as truth beside the
+                # moving UGV would show errors that are not there (2 cm per 10 ms at 2 m/s)
+                t_uav, p, v, _, omega, q = self.uav_external
+                p = p + v * min(max(self.sim.t - t_uav, 0.0), MAX_TRUTH_EXTRAPOLATION)
                 self.pub_uav.publish(world_odom(t, p, v, q, omega, world, self.frames['uav']))
         self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
                                         self.frames['ugv']))

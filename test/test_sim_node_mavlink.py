@@ -265,5 +265,10 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
     assert rs.v_G_A == pytest.approx([0.0, -0.5, 0.0], abs=1e-6)
     s = np.sqrt(0.5)
     assert rs.q_G_A == pytest.approx([s, 0.0, 0.0, -s], abs=1e-6)
-    assert truth and truth[-1].pose.pose.position.x == pytest.approx(1.0)
+    # /sim/uav/odom: the latest odometry carried at its velocity (0.5 m/s east) to the stamp
+    # from the stamp of one of the messages sent before it (the latest the simulator had)
+    t_truth = relative_state_from_odom(truth[-1]).t
+    ages = [t_truth - u for u in sent if 0.0 <= t_truth - u < 0.2]
+    x = truth[-1].pose.pose.position.x
+    assert any(x == pytest.approx(1.0 + 0.5 * age, abs=1e-6) for age in ages), (x, ages[-3:])
     assert diag['uav odometry received'] > 10
