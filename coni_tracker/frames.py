@@ -29,7 +29,7 @@ def cross(a, b) -> np.ndarray:
     """a x b over the last axis of (..., 3) arrays, broadcasting like np.cross.
 
     Written out per component: for the single 3-vectors of the per-step paths np.cross costs
-    ~15x more (55 us against 4 us on the 2026-12-16 host).
+    ~15x more (55 us against 4 us on a 2-core x86 machine).
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if a.ndim == 1 and b.ndim == 1:
@@ -66,7 +66,7 @@ def quat_to_rot(q) -> np.ndarray:
     """Rotation matrix of quaternion q = [w, x, y, z], normalised (shape (..., 4) -> (..., 3, 3)).
 
     A single quaternion is written out (scipy's Rotation costs ~6x more for one: 51 against
-    8 us on the 2026-12-16 host); batches go through scipy.
+    8 us on a 2-core x86 machine); batches go through scipy.
     """
     q = np.asarray(q, dtype=float)
     if q.ndim > 1:

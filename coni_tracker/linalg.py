@@ -1,7 +1,7 @@
 """Numerics on the per-step paths: small dense linear algebra by direct LAPACK calls, and the
 finiteness check of incoming data.
 
-numpy's `linalg` functions cost ~12 us per call on 9x9 (2026-12-16 host), mostly wrapper
+numpy's `linalg` functions cost ~12 us per call on 9x9 (a 2-core x86 machine), mostly wrapper
 overhead; the LAPACK routine itself takes ~2 us.
 """
 from __future__ import annotations

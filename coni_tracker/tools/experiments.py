@@ -27,7 +27,6 @@ import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -363,8 +362,8 @@ def _run_label(rec: dict) -> str:
 def write_results(out: Path) -> Path:
     """results.md: every <experiment>.md present in `out`, in the usual order."""
     parts = ['# coni_tracker experiments vs the paper (section 5)', '',
-             'Paper numbers are quoted beside ours in every table. Each section says when and '
-             'how it was produced.']
+             'Paper numbers are quoted beside ours in every table. Each section says how it '
+             'was produced.']
     for name in EXPERIMENTS:
         path = out / f'{name}.md'
         if path.exists():
@@ -492,10 +491,10 @@ def main(argv=None) -> int:
             failures += [(name, done[j]) for j in todo if done[j].get('error')]
             reused = len(set(jobs)) - len(todo)
             seeds = 'seed 0' if name == 'sweep' else f'seeds {len(plan.seeds)}'
-            meta = (f'_{datetime.now():%Y-%m-%d %H:%M}; {len(records)} runs '
+            meta = (f'_{len(records)} runs '
                     f'({len(bad)} failed), {seeds}, duration '
                     f'{_duration_label(plan, name)}; wall time {wall:.1f} s with --jobs '
-                    f'{args.jobs}, {cpu:.0f} s CPU in the runs'
+                    f'{args.jobs} on {os.cpu_count()} cores, {cpu:.0f} s CPU in the runs'
                     + (f' ({reused} runs reused from earlier experiments)' if reused else '')
                     + '._')
             print(f'{name}: {len(todo)} runs in {wall:.1f} s wall with --jobs {args.jobs}, '
