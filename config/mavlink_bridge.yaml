@@ -14,7 +14,8 @@ mavlink_bridge:
     target_system: 1                          # the autopilot's system id
     target_component: 1                       # the autopilot's component id
     allowed_systems: [1]                      # source system ids whose messages are read
-    signing_key_file: ''                      # MAVLink 2 signing key file
+    signing_key_file: ''                      # MAVLink 2 signing key file (32 raw bytes or 64 hex digits)
+    signing_passphrase: false                 # the key file holds a passphrase (SHA-256 = key)
     signing_allow_unsigned: false             # with a key: also accept unsigned messages
     heartbeat_period: 1.0                     # our HEARTBEAT period [s]
     link_timeout: 3.0                         # [s] no autopilot HEARTBEAT: link lost

@@ -292,7 +292,15 @@ def test_signing_key_file_formats(tmp_path):
     phrase = tmp_path / 'phrase.key'
     phrase.write_text('correct horse\n')
     assert mav.load_signing_key(raw) == KEY == mav.load_signing_key(hexf)
-    assert len(mav.load_signing_key(phrase)) == 32
+    assert len(mav.load_signing_key(phrase, passphrase=True)) == 32
+    with pytest.raises(ValueError, match='neither 32 raw bytes nor 64 hex digits'):
+        mav.load_signing_key(phrase)                  # a passphrase only when asked for
+    corrupt = tmp_path / 'corrupt.key'
+    corrupt.write_bytes(bytes(range(200, 237)))       # 37 random-looking bytes
+    with pytest.raises(ValueError, match='37 bytes'):
+        mav.load_signing_key(corrupt)
+    with pytest.raises(ValueError, match='not UTF-8'):
+        mav.load_signing_key(corrupt, passphrase=True)
     (tmp_path / 'empty').write_text('')
     with pytest.raises(ValueError, match='empty'):
         mav.load_signing_key(tmp_path / 'empty')

@@ -88,7 +88,8 @@ class MavlinkBridgeNode(DiagnosedNode):
         key = None
         if self.cfg.signing_key_file:
             try:
-                key = load_signing_key(self.cfg.signing_key_file)
+                key = load_signing_key(self.cfg.signing_key_file,
+                                       passphrase=self.cfg.signing_passphrase)
             except ValueError as exc:
                 raise StartupError(f'parameter signing_key_file: {exc}') from None
         try:

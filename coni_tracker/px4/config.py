@@ -24,8 +24,11 @@ class BridgeConfig:
     allowed_systems: tuple[int, ...] = param(
         (1,), 1, 255, doc='source system ids whose messages are read (must include '
                           'target_system); messages from any other id are ignored and counted')
-    signing_key_file: str = param('', doc='MAVLink 2 signing key file (32 raw bytes, 64 hex '
-                                          'digits or a passphrase); empty: no signing')
+    signing_key_file: str = param('', doc='MAVLink 2 signing key file (32 raw bytes or 64 hex '
+                                          'digits); empty: no signing')
+    signing_passphrase: bool = param(False, doc='the signing key file holds a passphrase '
+                                                'whose SHA-256 is the key (MAVProxy\'s '
+                                                'signing setup) instead of the key itself')
     signing_allow_unsigned: bool = param(False, doc='with a key: also accept unsigned '
                                                     'messages (migration only)')
     heartbeat_period: float = param(1.0, 0.1, 5.0, 's', 'our HEARTBEAT period')

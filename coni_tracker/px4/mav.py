@@ -81,28 +81,41 @@ def free_udp_port(host: str = '127.0.0.1') -> int:
         return s.getsockname()[1]
 
 
-def load_signing_key(path: str | os.PathLike) -> bytes:
+def load_signing_key(path: str | os.PathLike, passphrase: bool = False) -> bytes:
     """The 32-byte MAVLink 2 signing key in a file.
 
-    The file holds either the 32 raw bytes, or 64 hex digits, or a passphrase whose SHA-256 is
-    the key (the convention of MAVProxy's `signing setup`). Raises ValueError for an empty or
-    unreadable file.
+    The file holds the 32 raw bytes or 64 hex digits (surrounding white space allowed); with
+    `passphrase`, a passphrase whose SHA-256 is the key instead (the convention of MAVProxy's
+    `signing setup`). Anything else, an empty or an unreadable file raise ValueError: a
+    corrupt key file must not turn into some other key silently.
     """
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise ValueError(f'signing key file {path}: {exc.strerror}') from None
+    if not data.strip():
+        raise ValueError(f'signing key file {path} is empty')
+    if passphrase:
+        try:
+            text = data.decode('utf-8').strip()
+        except UnicodeDecodeError:
+            raise ValueError(f'signing key file {path}: the passphrase is not UTF-8 '
+                             'text') from None
+        if not text.isprintable():
+            raise ValueError(f'signing key file {path}: the passphrase holds control '
+                             'characters')
+        return hashlib.sha256(text.encode()).digest()
     if len(data) == SIGNING_KEY_BYTES:
         return data
-    text = data.decode('utf-8', errors='replace').strip()
-    if not text:
-        raise ValueError(f'signing key file {path} is empty')
+    text = data.decode('ascii', errors='replace').strip()
     if len(text) == 2 * SIGNING_KEY_BYTES:
         try:
             return bytes.fromhex(text)
         except ValueError:
             pass
-    return hashlib.sha256(text.encode()).digest()
+    raise ValueError(f'signing key file {path}: {len(data)} bytes, neither {SIGNING_KEY_BYTES} '
+                     f'raw bytes nor {2 * SIGNING_KEY_BYTES} hex digits (a passphrase file '
+                     'needs signing_passphrase)')
 
 
 __all__ = ['AUTO_LAND', 'AUTO_LOITER', 'MAIN_AUTO', 'MAIN_OFFBOARD', 'MAIN_POSCTL', 'connect',
