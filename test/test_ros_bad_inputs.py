@@ -339,3 +339,36 @@ def test_ukf_node_restarts_on_a_non_finite_filter_output(monkeypatch):
         assert len(handed) > n + 40                 # a preview per tick again
         assert all(np.all(np.isfinite(e.a_app_G)) for e in handed)
         ukf.destroy_node()
+
+
+@pytest.mark.parametrize('node_class', ['ImuPreprocessorNode', 'UkfNode', 'MpcNode'])
+def test_a_negative_or_garbage_clock_is_dropped_not_fatal(node_class):
+    """Under use_sim_time, rclpy's own clock subscription raises on a negative time or on
+    bytes that do not decode, inside the executor; the nodes drop and count those."""
+    import importlib
+    module = {'ImuPreprocessorNode': 'imu_preprocessor_node', 'UkfNode': 'ukf_node',
+              'MpcNode': 'mpc_node'}[node_class]
+    cls = getattr(importlib.import_module(f'coni_tracker.nodes.{module}'), node_class)
+    with ros_support.ros_context() as ctx:
+        node = cls(context=ctx, parameter_overrides=[Parameter('use_sim_time', value=True)])
+        src = Node('clock_source', context=ctx)
+        pub = src.create_publisher(Clock, interface.CLOCK, interface.CLOCK_PUB_QOS)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        executor.add_node(src)
+        assert ros_support.spin_until(executor, lambda: pub.get_subscription_count() >= 1, 10.0)
+        bad = Clock()
+        bad.clock.sec = -5
+        good = Clock()
+        good.clock.sec = 7
+        try:                               # one at a time: rclpy's clock queue holds one
+            pub.publish(bad)
+            assert ros_support.spin_until(executor, lambda: node.invalid_clock >= 1, 5.0)
+            pub.publish(b'\x00\x01\x00\x00\xff')           # not a Clock
+            assert ros_support.spin_until(executor, lambda: node.undecodable >= 1, 5.0)
+            pub.publish(good)
+            assert ros_support.spin_until(executor, lambda: node.now() == 7.0, 5.0)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            src.destroy_node()

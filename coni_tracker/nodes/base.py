@@ -22,6 +22,7 @@ import typing
 from collections import deque
 
 import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -34,6 +35,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from coni_tracker.config import ControllerConfig, load_controller_config
 from coni_tracker.nodes import interface
@@ -425,6 +427,7 @@ class DiagnosedNode(Node):
                                              clock=self._steady)
         self._warned: dict[str, bool] = {}
         self.undecodable = 0                 # fast subscriptions' messages that did not decode
+        self.invalid_clock = 0               # /clock messages with an invalid time, dropped
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
@@ -447,10 +450,29 @@ class DiagnosedNode(Node):
     def create_subscription(self, msg_type, topic, callback, qos_profile, *, fast=False,
                             **kwargs):
         """rclpy's; `fast`: decode the serialised message with rosbags (`_fast_decoding`)
-        instead of rclpy."""
+        instead of rclpy. Every /clock subscription (rclpy's own TimeSource under
+        use_sim_time included) is decoded that way and passes only valid times
+        (`_valid_clock`): rclpy raises on a negative time or undecodable bytes inside the
+        executor, which ends the node."""
+        if topic == interface.CLOCK:
+            callback, fast = self._valid_clock(callback), True
         if fast:
             callback, kwargs['raw'] = self._fast_decoding(msg_type, topic, callback), True
         return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+
+    def _valid_clock(self, callback):
+        """`callback` for /clock messages whose time is 0 <= sec, 0 <= nanosec < 1e9, as a
+        rosgraph_msgs/Clock (what rclpy's TimeSource takes); others are dropped and counted
+        (`invalid_clock`)."""
+        def on_clock(msg) -> None:
+            c = msg.clock
+            if c.sec < 0 or not 0 <= c.nanosec < 1_000_000_000:
+                self.invalid_clock += 1
+                self.get_logger().warning(f'/clock: invalid time {c.sec} s {c.nanosec} ns '
+                                          'dropped', throttle_duration_sec=5.0)
+                return
+            callback(ClockMsg(clock=TimeMsg(sec=c.sec, nanosec=c.nanosec)))
+        return on_clock
 
     def _fast_decoding(self, msg_type, topic: str, callback):
         """A raw-message callback that decodes the CDR with rosbags' decoder and calls
@@ -486,6 +508,8 @@ class DiagnosedNode(Node):
         level, message, values = self.diagnostics()
         if self.undecodable:
             values['undecodable messages'] = self.undecodable
+        if self.invalid_clock:
+            values['invalid /clock messages'] = self.invalid_clock
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [diagnostic_status(self, level, message, values)]
