@@ -117,9 +117,15 @@ def load_yaml(cls, path: str | Path, where: str = ''):
     """Load dataclass `cls` from a YAML file."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding='utf-8'))
     except FileNotFoundError:
         raise ConfigError(f'{path}: no such file') from None
+    except IsADirectoryError:
+        raise ConfigError(f'{path}: a directory, not a YAML file') from None
+    except OSError as exc:
+        raise ConfigError(f'{path}: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise ConfigError(f'{path}: not UTF-8 text, so not a YAML file') from None
     except yaml.YAMLError as exc:
         raise ConfigError(f'{path}: invalid YAML: {exc}') from None
     if data is not None and not isinstance(data, Mapping):

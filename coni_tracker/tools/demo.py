@@ -202,6 +202,12 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from sim_bridge.scenario import load_scenario
     try:
+        if args.duration is not None and not args.duration > 0.0:
+            raise ConfigError(f'--duration {args.duration}: must be > 0 s')
+        if args.params_file is not None and not args.params_file.is_file():
+            raise ConfigError(f'--params-file {args.params_file}: no such file')
+        if args.out.exists() and not args.out.is_dir():
+            raise ConfigError(f'--out {args.out}: exists and is not a directory')
         overrides = {'duration': args.duration} if args.duration else None
         scenario = load_scenario(args.scenario, overrides)
         if args.config:

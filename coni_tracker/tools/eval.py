@@ -25,7 +25,10 @@ def parse_set(items: list[str]) -> dict:
         key, sep, value = item.partition('=')
         if not sep:
             raise ConfigError(f'--set {item!r}: expected key=value')
-        out[key.strip()] = yaml.safe_load(value)
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ConfigError(f'--set {item!r}: the value is not valid YAML') from None
     return out
 
 
@@ -59,6 +62,8 @@ def main(argv=None) -> int:
             overrides['noise.scale'] = args.noise_scale
         scenario = load_scenario(args.scenario, overrides)
         cfg = load_controller_config(args.config, parse_set(args.set))
+        if args.out is not None and args.out.exists() and not args.out.is_dir():
+            raise ConfigError(f'--out {args.out}: exists and is not a directory')
         if args.variant:
             cfg = replace(cfg, variant=args.variant)
     except ConfigError as exc:
