@@ -2,11 +2,15 @@
 
 The controller's matrices are small (<= 75 x 75); multi-threaded BLAS on them costs more in
 thread hand-off than it gains, and on a loaded 2-core computer it was measured 7x slower
-(scipy's DARE: 5.0 ms vs 0.7 ms). Entry points call `limit_blas_threads` once at start-up
-and `settle_before_loop` once the nodes are built.
+(scipy's DARE: 5.0 ms vs 0.7 ms). Entry points call `limit_blas_threads` and `die_with_parent`
+once at start-up and `settle_before_loop` once the nodes are built.
 """
+import ctypes
 import gc
 import inspect
+import os
+import signal
+import sys
 
 import numpy  # noqa: F401  (load numpy's and scipy's BLAS before limiting them)
 import scipy.linalg  # noqa: F401
@@ -29,3 +33,23 @@ def settle_before_loop() -> None:
     inspect.getframeinfo(inspect.currentframe())
     gc.collect()
     gc.freeze()
+
+
+PARENT_ENV = 'CONI_TRACKER_PARENT_PID'
+"""Set by `coni_tracker.tools.launcher.ProcessGroup` for the node processes it starts."""
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> bool:
+    """In a process started by a ProcessGroup (PARENT_ENV set), have the kernel send SIGTERM
+    when the parent dies, however it dies (SIGKILL included), and exit now if it is gone
+    already; True when armed. Linux only (prctl); elsewhere, and without PARENT_ENV, nothing."""
+    parent = os.environ.get(PARENT_ENV)
+    if not parent or not sys.platform.startswith('linux'):
+        return False
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+        return False
+    if str(os.getppid()) != parent:          # the parent died before the prctl
+        os._exit(0)
+    return True

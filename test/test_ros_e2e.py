@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -250,3 +251,48 @@ def test_a_signal_stops_the_callbacks_before_the_context_goes(sig):
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, err
         assert 'Exception' not in err and 'FATAL' not in err and 'Traceback' not in err, err
+
+
+def _children_of(pid: int) -> list[int]:
+    """pids of the processes whose parent is `pid` (from /proc)."""
+    out = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / 'stat').read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='prctl is Linux only')
+def test_the_nodes_die_with_a_killed_demo(tmp_path):
+    """SIGKILL of coni-tracker-demo (no clean-up runs in it) leaves no node process behind."""
+    demo = subprocess.Popen([sys.executable, '-m', 'coni_tracker.tools.demo', '--duration', '60',
+                             '--out', str(tmp_path), '--quiet'], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(_children_of(demo.pid)) < 2:       # the onboard process and the simulator
+            assert demo.poll() is None and time.monotonic() < deadline
+            time.sleep(0.2)
+        nodes = _children_of(demo.pid)
+        demo.kill()
+        demo.wait()
+        deadline = time.monotonic() + 10.0
+        while any(_alive(p) for p in nodes) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not [p for p in nodes if _alive(p)]
+    finally:
+        if demo.poll() is None:
+            demo.kill()

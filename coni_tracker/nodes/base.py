@@ -557,7 +557,8 @@ def run(node_factory, args=None, name: str | None = None, executor: str | None =
     logged as FATAL without a traceback under `name` (default: the factory's NODE_NAME);
     exit code 2.
     """
-    from coni_tracker.runtime import limit_blas_threads, settle_before_loop
+    from coni_tracker.runtime import die_with_parent, limit_blas_threads, settle_before_loop
+    die_with_parent()
     logger = name or getattr(node_factory, 'NODE_NAME', 'coni_tracker')
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stopping = threading.Event()

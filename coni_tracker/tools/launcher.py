@@ -25,6 +25,8 @@ from pathlib import Path
 
 import yaml
 
+from coni_tracker.runtime import PARENT_ENV
+
 NODES = {
     # name: module (the console script of the same name is `ros2 run coni_tracker <exe>`)
     'imu_preprocessor': 'coni_tracker.nodes.imu_preprocessor_node',
@@ -66,6 +68,7 @@ class ProcessGroup:
     def __init__(self, env: dict | None = None, log_dir: Path | None = None,
                  new_session: bool = False):
         self.env = dict(os.environ if env is None else env)
+        self.env[PARENT_ENV] = str(os.getpid())       # the nodes die with this process
         self.log_dir = Path(log_dir) if log_dir else None
         self.new_session = new_session
         self.procs: dict[str, NodeProcess] = {}
