@@ -150,8 +150,6 @@ class ActuationEstimator:
         r2 = 1.0 - residual / total
         if r2 < MIN_R2 or not GAIN_RANGE[0] <= gain <= GAIN_RANGE[1]:
             return None
-        if sum(gains) <= 0.0:
-            return None
         delay = self.dt * (sum(moments) / sum(gains) - 0.5)
         return max(delay, 0.0), gain, r2
 

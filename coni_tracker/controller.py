@@ -101,7 +101,7 @@ class CgsMpcController:
         self._prepared: _Prepared | None = None
         self._identify_t: float | None = None  # the tick whose actuation fits are due
         self._last_tick: float | None = None   # t of the last step
-        self._state_order = StampOrder()
+        self.state_order = StampOrder()       # the relative states' time order
         self._filter_predicted = False       # the filter is at this step's time already
         self._new_state = False
         self.activity = 0.0                  # recent fraction of clipped setpoints
@@ -142,18 +142,19 @@ class CgsMpcController:
         except (TypeError, ValueError):
             self.rejected += 1
             return False
-        plausible = (p.shape == v.shape == (3,) and q.shape == (4,) and finite(t, p, v, q)
+        q_norm = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
+        plausible = (p.shape == v.shape == (3,) and finite(t, p, v, q)
                      and float(np.linalg.norm(p)) <= m.position_max
                      and float(np.linalg.norm(v)) <= m.speed_max
-                     and 0.5 <= float(np.linalg.norm(q)) <= 2.0
+                     and 0.5 <= q_norm <= 2.0
                      and (self._last_tick is None or t <= self._last_tick + m.future_skew))
-        order = self._state_order.accept(t) if plausible else REFUSED
+        order = self.state_order.accept(t) if plausible else REFUSED
         if order == REFUSED:
             self.rejected += 1
             return False
         if order == REBASED:
             self.reset()
-        self.state = RelativeState(t, p, v, q / np.linalg.norm(q))
+        self.state = RelativeState(t, p, v, q / q_norm)
         self._new_state = True
         return True
 

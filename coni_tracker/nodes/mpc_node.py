@@ -137,7 +137,7 @@ class MpcNode(DiagnosedNode):
         self._pending_platform: dict[int, list] = {}
         self.ref_accepted = self.ref_dropped = self.wrong_frame = self.unpaired = 0
         self.restarts = 0
-        self.rel_time, self.plat_time = TimeBaseWatch(), TimeBaseWatch()
+        self.plat_time = TimeBaseWatch()
         self.steps = 0
         self.wait_timeouts = self.late = self.missed = 0
         self._pending: int | None = None            # tick index waiting for its inputs
@@ -247,10 +247,12 @@ class MpcNode(DiagnosedNode):
                                       throttle_duration_sec=5.0)
             return
         rs = relative_state_from_odom(msg)
-        last = self.controller.state
-        if self.rel_time.observe(last is not None and rs.t <= last.t):
+        rebased = self.controller.state_order.rebased
+        accepted = self.controller.set_relative_state(rs)
+        if self.controller.state_order.rebased > rebased:   # its time went back for good
             self._restart('relative-state time went back for good')
-        if self.controller.set_relative_state(rs):
+            accepted = self.controller.set_relative_state(rs)
+        if accepted:
             self.rel_in.accept(rs.t, self.now())
         else:
             self.rel_in.drop()
