@@ -8,6 +8,11 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -23,8 +28,13 @@
   <exec_depend>python3-filterpy-pip</exec_depend>
   <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- no rosdep keys: pip install 'osqp>=1.0' 'threadpoolctl>=3.0' 'mcap>=1.1' (README; mcap:
+       the reindex of coni-tracker-analyze) -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>ros2launch</test_depend>
+  <!-- an independent check of the bags: pip install mcap-ros2-support -->
 
   <export>
     <build_type>ament_python</build_type>

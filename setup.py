@@ -14,6 +14,7 @@ setup(
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
         (f'share/{PACKAGE}/config/scenarios', glob('config/scenarios/*.yaml')),
+        (f'share/{PACKAGE}/config/launch', glob('config/launch/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
@@ -24,10 +25,12 @@ setup(
         'filterpy==2.0.0',
         'pymavlink>=2.4',
         'rosbags>=0.11',
+        'mcap>=1.1',            # coni-tracker-analyze: reindex of a bag whose recorder was killed
         'pyyaml>=6.0',
         'matplotlib>=3.7',
         'tqdm>=4.60',
         'threadpoolctl>=3.0',
+        'dask[distributed]>=2024.1',   # coni-tracker-campaign
     ],
     extras_require={
         'ros': [
@@ -39,10 +42,11 @@ setup(
             'ros-jazzy-diagnostic-msgs',
             'ros-jazzy-rosgraph-msgs',
             'ros-jazzy-std-srvs',
+            'foxglove-sdk>=0.30',          # coni-tracker-demo --foxglove PORT
         ],
-        # mcap readers: an independent check of the recorded bags; colcon: the build test
-        'test': ['pytest>=7', 'hypothesis>=6', 'ruff>=0.4', 'mcap>=1.1', 'mcap-ros2-support>=0.5',
-                 'colcon-core', 'colcon-ros', 'colcon-python-setup-py'],
+        # mcap-ros2-support: an independent check of the recorded bags; colcon: the build test
+        'test': ['pytest>=7', 'hypothesis>=6', 'ruff>=0.4', 'mcap-ros2-support>=0.5',
+                 'colcon-core', 'colcon-ros', 'colcon-python-setup-py', 'websockets>=12'],
     },
     zip_safe=True,
     maintainer='coni_tracker maintainers',
@@ -60,6 +64,7 @@ setup(
             'coni-tracker-launch = coni_tracker.tools.launcher:main',
             'coni-tracker-thrust-cal = coni_tracker.tools.thrust_cal:main',
             'coni-tracker-sitl = sim_bridge.sitl:main',
+            'coni-tracker-campaign = coni_tracker.tools.campaign:main',
             # ROS 2 nodes (`ros2 run coni_tracker <name>`)
             'imu_preprocessor_node = coni_tracker.nodes.imu_preprocessor_node:main',
             'ukf_node = coni_tracker.nodes.ukf_node:main',

@@ -5,7 +5,7 @@
 Prints, for the default config (Np = 60): the controller's compute per period (preprocess +
 UKF + scheduling + MPC + mapping, i.e. everything between two setpoints) median / p99 / max in
 ms; the part of it between the period's data and its setpoint (the IMU samples and `step`;
-the QP is prepared after the setpoint, as mpc_node does: mpc.prepare_ahead); its MPC part,
+the QP is prepared after the setpoint, as mpc_node does); its MPC part,
 OSQP iterations, and the realtime factor of a full closed-loop scenario (simulator included)
 on one core. `--split` adds a pass with the main parts timed in the loop (mean ms per
 step; the timers add a few percent). The first line holds host-speed yardsticks (seconds per

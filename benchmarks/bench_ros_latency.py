@@ -17,8 +17,6 @@ with the nodes for the cores at the moments they work and add to the figures it 
 
 CPU: user + system time of each node process (from /proc) and of this probe over the
 simulated run, per simulated second (less load-dependent than the latency).
-`--executor events|single` sets CONI_TRACKER_EXECUTOR for the nodes
-(`coni_tracker.nodes.base.run`).
 
 Period jitter: the spread of the intervals between successive setpoints (nominal 10 ms). A
 period is on time when its setpoint arrives within one control period of its IMU sample and no
@@ -59,18 +57,11 @@ def main() -> int:
     p.add_argument('--composed', action='store_true',
                    help='the three nodes in one process (composed_node --no-sim), linked '
                         'in-process')
-    p.add_argument('--dds-links', action='store_true',
-                   help='with --composed: the nodes talk over DDS inside the process')
-    p.add_argument('--executor', choices=('events', 'single'), default=None,
-                   help='the nodes\' executor (default: CONI_TRACKER_EXECUTOR or the nodes\' '
-                        'default)')
     args = p.parse_args()
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     domain = random.randint(1, 101)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
-    if args.executor:
-        os.environ['CONI_TRACKER_EXECUTOR'] = args.executor
     import rclpy
     from geometry_msgs.msg import TwistStamped
     from rclpy.node import Node
@@ -134,7 +125,7 @@ def main() -> int:
     try:
         if args.composed:
             group.start('onboard', ros_args, module='coni_tracker.nodes.composed',
-                        args=('--no-sim',) + (('--dds-links',) if args.dds_links else ()))
+                        args=('--no-sim',))
         else:
             for name in ONBOARD:
                 group.start(name, ros_args)
@@ -182,8 +173,7 @@ def main() -> int:
         'period_mean_ms': float(np.mean(periods)), 'period_std_ms': float(np.std(periods)),
         'period_p1_p99_ms': [float(np.percentile(periods, 1)), float(np.percentile(periods, 99))],
         'on_time': on_time, 'realtime_factor': args.realtime_factor,
-        'composed': args.composed, 'dds_links': args.dds_links,
-        'executor': os.environ.get('CONI_TRACKER_EXECUTOR', ''),
+        'composed': args.composed,
         'cpu_per_sim_s': cpu, 'cpu_total_per_sim_s': sum(cpu.values()),
         'probe_cpu_per_sim_s': probe_cpu,
         'node_exit_codes': codes, 'cpus': os.cpu_count(),

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coni_tracker.frames import GRAVITY
 from sim_bridge.scenario import load_scenario
 from sim_bridge.uav import UavModel
 
@@ -28,7 +29,7 @@ def replay(axis: str, data, cfg, step: float = 0.001):
     measurement times (rates [rad/s] for roll/pitch/yaw, the realised thrust [m/s^2])."""
     t_cmd, cmd = data[f'{axis}_cmd_t'], data[f'{axis}_cmd']
     model = UavModel(cfg, [0.0, 0.0, 10.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
-                     [0.0, 0.0, 0.0], 9.80665)
+                     [0.0, 0.0, 0.0], GRAVITY)
     ts = np.arange(float(t_cmd[0]), float(t_cmd[-1]), step)
     out = []
     i = {'roll': 0, 'pitch': 1, 'yaw': 2}.get(axis)
@@ -37,11 +38,11 @@ def replay(axis: str, data, cfg, step: float = 0.001):
         k = int(np.searchsorted(t_cmd, t - lag, side='right')) - 1
         value = float(cmd[max(k, 0)])
         if axis == 'thrust':
-            model.set_command(9.80665 * value / HOVER_THROTTLE, [0.0, 0.0, 0.0])
+            model.set_command(GRAVITY * value / HOVER_THROTTLE, [0.0, 0.0, 0.0])
         else:
             rates = [0.0, 0.0, 0.0]
             rates[i] = value                     # an axis alone: the FRD sign is the same
-            model.set_command(9.80665, rates)
+            model.set_command(GRAVITY, rates)
         model.step(step)
         truth = model.truth()
         out.append(truth.thrust if axis == 'thrust' else truth.omega_A[i])

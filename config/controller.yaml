@@ -14,11 +14,7 @@ preprocess:  # UGV IMU -> platform motion at the G origin (Fig. 2, eq. 2.2).
   lever_arm_in: preprocessor  # where lever-arm compensation happens: before the UKF (paper eq. 2.2) or in the UKF measurement model one of ['preprocessor', 'ukf']
 ukf:  # Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11).
   sigma_omega: 0.15  # gyro noise std (5.1.1) [rad/s] range [0.0001, 10.0]
-  sigma_alpha: 0.2  # alpha_meas noise std (5.1.1); the filtered derivative of a noisy gyro is noisier than this: see sigma_alpha_auto [rad/s^2] range [0.0001, 100.0]
-  sigma_alpha_auto: true  # derive the alpha_meas noise from the gyro noise, the sample rate and the derivative cutoff
   sigma_a: 0.12  # apparent acceleration noise std (5.1.1) [m/s^2] range [0.0001, 10.0]
-  use_alpha_meas: true  # alpha_meas row in z (eq. 2.1). It is a function of the gyro history: at the auto std it changes the estimate by <2%, at 0.2 it ruins it; it is needed with lever_arm_in=preprocessor (R cross term)
-  update_on_ticks: true  # one filter update per control tick (mpc.dt) on the mean of the measurements since the last one, as the paper's 100 Hz UKF (half the cost at 200 Hz; a_app RMSE 0.240 -> 0.237 m/s^2 on high_dynamic); false: one per measurement. Set it false with lever_arm_in ukf (0.235 -> 0.251 with it)
   nominal_rate_hz: 200.0  # IMU rate the per-step q_* refer to; Q scales with dt [Hz] range [1.0, 5000.0]
   reset_gap_s: 1.0  # a measurement gap longer than this re-initialises the filter [s] range [0.01, 100.0]
   adaptive_noise: true  # rescale R by the gyro / accelerometer noise measured online (second differences)
@@ -51,7 +47,6 @@ scheduling:  # Continuous gain scheduling (eqs. 3.2-3.3, 3.7-3.8, Table 4).
     min: [75.0, 140.0, 75.0]  # range [0.0, 1000000000.0]
     max: [225.0, 400.0, 225.0]  # range [0.0, 1000000000.0]
   r_scale: 100.0  # multiplies Table 4 R: its R_min gives a ~800 s^-2 position gain that no quadrotor attitude loop can follow range [0.001, 1000000.0]
-  r_interp: geometric  # interpolation of R between min and max (R spans 100x) one of ['linear', 'geometric']
   kappa_omega: 0.5  # eta gain on |omega| (eq. 3.7) [s/rad] range [0.0, 1000.0]
   kappa_alpha: 0.2  # eta gain on |alpha| [s^2/rad] range [0.0, 1000.0]
   kappa_a: 0.2  # eta gain on |a_app - g e3| [s^2/m] range [0.0, 1000.0]
@@ -75,7 +70,6 @@ vehicle:  # Physical limits of the UAV and the attitude loop of the setpoint map
   k_att_rp: 14.0  # roll/pitch attitude error gain [1/s] range [0.1, 200.0]
   k_att_yaw: 4.0  # yaw attitude error gain [1/s] range [0.0, 100.0]
   platform_rate_ff: true  # add R_A_G omega_G to the body rates: what eq. (1.9) needs to hold a relative attitude
-  plan_rate_ff: false  # add the rate of the planned thrust direction (from the MPC's first two inputs); off: it differentiates noise (high_dynamic RMSE 2.44 -> 1.93 cm without it)
   accel_lag: 0.0  # time constant of the realised thrust acceleration behind the commanded one (the attitude loop, the autopilot's rate loop and the motors); > 0 adds it to the MPC's state (mpc.py); 0: the command acts at once [s] range [0.0, 1.0]
 mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   dt: 0.01  # control period and model step [s] range [0.001, 0.1]
@@ -83,8 +77,7 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   control_horizon: 25  # Nc: inputs are held after it [steps] range [1, 400]
   u_delta_max: 12.0  # |u - u_ref| per axis (5.1.2) [m/s^2] range [0.1, 100.0]
   terminal: dare  # terminal weight: discrete LQR (DARE) or Table 4 S one of ['dare', 'table']
-  preview: extrapolate  # platform parameters over the horizon: frozen at the N_LA preview or extrapolated with alpha (eq. 2.10) up to preview_time one of ['frozen', 'extrapolate']
-  preview_time: 0.2  # extrapolation stops after this time [s] range [0.0, 5.0]
+  preview_time: 0.2  # the platform rate over the horizon is extrapolated with alpha (eq. 2.10) up to this time, then held [s] range [0.0, 5.0]
   tighten_gain: 1.0  # input bounds shrink by this x the 1-sigma a_app uncertainty range [0.0, 100.0]
   tighten_max: 3.0  # largest tightening [m/s^2] range [0.0, 50.0]
   platform_timeout: 0.2  # older platform estimates fall back to static gravity [s] range [0.01, 10.0]
@@ -94,8 +87,6 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   speed_max: 50.0  # largest plausible relative speed |v_G_A|; beyond it a relative state is refused [m/s] range [0.1, 1000.0]
   latency: 0.0  # setpoint-to-actuation delay to compensate (the link, the autopilot's rate loop and the motors: the mean delay of the body rates' response) on top of the relative state's age, measured from its stamp at every step; the relative state and attitude are predicted over the setpoints in flight (coni_tracker/latency.py). With latency_estimate: the value until the first estimate [s] range [0.0, 0.2]
   latency_estimate: false  # estimate the setpoint-to-actuation delay online from the commanded and the measured body rates (coni_tracker/actuation.py) and cap each attitude gain at 0.4 / its axis's delay (roll/pitch from latency until the first estimate; yaw estimated on its own)
-  direct_solve: true  # when the unconstrained optimum (one Cholesky solve) satisfies every constraint it is the QP's exact solution and OSQP is skipped; off: OSQP every step
-  prepare_ahead: true  # build each step's QP between steps, from the previous step's platform estimate (omega and the weights; alpha to first order, a_app, d and the state enter fresh): the step itself then only solves. Off: from the newest estimate, in the step
   max_iter: 400  # OSQP iteration limit range [10, 100000]
   eps_abs: 0.0001  # OSQP absolute tolerance range [1e-09, 1.0]
   eps_rel: 0.0001  # OSQP relative tolerance range [1e-09, 1.0]

@@ -23,6 +23,8 @@ mavlink_bridge:
     hover_throttle_source: parameter          # parameter | autopilot (read MPC_THR_HOVER)
     throttle_min: 0.0                         # lowest normalized thrust sent
     throttle_max: 1.0                         # highest normalized thrust sent
+    setpoint_mode: rates                      # rates | attitude (the autopilot's attitude loop)
+    attitude_max_age: 0.1                     # [s] attitude mode: older autopilot attitude: rates
     rate_limit: 10.0                          # [rad/s] beyond: setpoint dropped
     thrust_limit: 60.0                        # [m/s^2] outside [0, this]: dropped
     setpoint_timeout: 0.1                     # [s] then the watchdog acts

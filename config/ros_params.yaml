@@ -12,9 +12,10 @@
 #   controller: {mpc: {horizon: 40}, scheduling: {kappa_omega: 1.5}}
 # A value out of range is refused at start-up (or by set_parameters) naming the parameter.
 #
-# Not here: use_sim_time, the MPC's `lockstep` and the simulator's `scenario` and `mode`; the
-# launch files, coni-tracker-launch and coni-tracker-demo set them (after this file, so they
-# win). To run a node by hand, add them or pass -p (e.g. -p use_sim_time:=true).
+# Not here: use_sim_time, the MPC's `lockstep` and `engagement` and the simulator's `mode`;
+# the launch files and coni-tracker-launch set them from config/launch/<deployment>.yaml
+# (after this file, so they win), coni-tracker-demo from its options. To run a node by hand,
+# add them or pass -p (e.g. -p use_sim_time:=true).
 
 /**:
   ros__parameters:
@@ -32,7 +33,6 @@ imu_preprocessor:
 ukf:
   ros__parameters:
     stale_timeout: 0.05               # [s]
-    preview_on_ticks: true            # preview once per control tick (what the MPC uses)
 
 mpc:
   ros__parameters:

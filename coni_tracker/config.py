@@ -57,22 +57,7 @@ class PreprocessConfig:
 class UkfConfig:
     """Platform UKF over x = [omega, alpha, a_app] (eqs. 2.1-2.11)."""
     sigma_omega: float = param(0.15, 1e-4, 10.0, 'rad/s', 'gyro noise std (5.1.1)')
-    sigma_alpha: float = param(0.20, 1e-4, 100.0, 'rad/s^2',
-                               'alpha_meas noise std (5.1.1); the filtered derivative of a '
-                               'noisy gyro is noisier than this: see sigma_alpha_auto')
-    sigma_alpha_auto: bool = param(True, doc='derive the alpha_meas noise from the gyro noise, '
-                                              'the sample rate and the derivative cutoff')
     sigma_a: float = param(0.12, 1e-4, 10.0, 'm/s^2', 'apparent acceleration noise std (5.1.1)')
-    use_alpha_meas: bool = param(True, doc='alpha_meas row in z (eq. 2.1). It is a function of '
-                                             'the gyro history: at the auto std it changes the '
-                                             'estimate by <2%, at 0.2 it ruins it; it is needed '
-                                             'with lever_arm_in=preprocessor (R cross term)')
-    update_on_ticks: bool = param(True, doc='one filter update per control tick (mpc.dt) on the '
-                                             'mean of the measurements since the last one, as '
-                                             'the paper\'s 100 Hz UKF (half the cost at 200 Hz; '
-                                             'a_app RMSE 0.240 -> 0.237 m/s^2 on high_dynamic); '
-                                             'false: one per measurement. Set it false with '
-                                             'lever_arm_in ukf (0.235 -> 0.251 with it)')
     nominal_rate_hz: float = param(200.0, 1.0, 5000.0, 'Hz',
                                    'IMU rate the per-step q_* refer to; Q scales with dt')
     reset_gap_s: float = param(1.0, 0.01, 100.0, 's',
@@ -129,8 +114,6 @@ class SchedulingConfig:
     r_scale: float = param(100.0, 1e-3, 1e6, '',
                            'multiplies Table 4 R: its R_min gives a ~800 s^-2 position gain '
                            'that no quadrotor attitude loop can follow')
-    r_interp: str = param('geometric', choices=('linear', 'geometric'),
-                          doc='interpolation of R between min and max (R spans 100x)')
     kappa_omega: float = param(0.5, 0.0, 1e3, 's/rad', 'eta gain on |omega| (eq. 3.7)')
     kappa_alpha: float = param(0.2, 0.0, 1e3, 's^2/rad', 'eta gain on |alpha|')
     kappa_a: float = param(0.2, 0.0, 1e3, 's^2/m', 'eta gain on |a_app - g e3|')
@@ -155,6 +138,10 @@ class SchedulingConfig:
                              'so that static gravity is always compensated in full')
 
 
+_SLACK = 1e-9
+"""Rounding a limit check allows (the mapping clips to the limits exactly)."""
+
+
 @dataclass(frozen=True)
 class VehicleConfig:
     """Physical limits of the UAV and the attitude loop of the setpoint mapping."""
@@ -167,10 +154,6 @@ class VehicleConfig:
     k_att_yaw: float = param(4.0, 0.0, 100.0, '1/s', 'yaw attitude error gain')
     platform_rate_ff: bool = param(True, doc='add R_A_G omega_G to the body rates: what '
                                               'eq. (1.9) needs to hold a relative attitude')
-    plan_rate_ff: bool = param(False, doc='add the rate of the planned thrust direction '
-                                           '(from the MPC\'s first two inputs); off: it '
-                                           'differentiates noise (high_dynamic RMSE 2.44 -> '
-                                           '1.93 cm without it)')
     accel_lag: float = param(0.0, 0.0, 1.0, 's',
                              'time constant of the realised thrust acceleration behind the '
                              'commanded one (the attitude loop, the autopilot\'s rate loop and '
@@ -180,6 +163,19 @@ class VehicleConfig:
     def validate(self):
         if self.thrust_min >= self.thrust_max:
             raise ValueError('thrust_min must be below thrust_max')
+
+    def admits(self, thrust: float, rates_A) -> bool:
+        """A setpoint this vehicle may fly: finite, thrust in [thrust_min, thrust_max], three
+        body rates within rate_max_rp (roll, pitch) and rate_max_yaw (to 1e-9)."""
+        try:
+            p, q, r = (float(w) for w in rates_A)
+            thrust = float(thrust)
+        except (TypeError, ValueError):
+            return False
+        return (all(math.isfinite(x) for x in (thrust, p, q, r))
+                and self.thrust_min - _SLACK <= thrust <= self.thrust_max + _SLACK
+                and max(abs(p), abs(q)) <= self.rate_max_rp + _SLACK
+                and abs(r) <= self.rate_max_yaw + _SLACK)
 
 
 @dataclass(frozen=True)
@@ -191,10 +187,8 @@ class MpcConfig:
     u_delta_max: float = param(12.0, 0.1, 100.0, 'm/s^2', '|u - u_ref| per axis (5.1.2)')
     terminal: str = param('dare', choices=('dare', 'table'),
                           doc='terminal weight: discrete LQR (DARE) or Table 4 S')
-    preview: str = param('extrapolate', choices=('frozen', 'extrapolate'),
-                         doc='platform parameters over the horizon: frozen at the N_LA preview '
-                             'or extrapolated with alpha (eq. 2.10) up to preview_time')
-    preview_time: float = param(0.2, 0.0, 5.0, 's', 'extrapolation stops after this time')
+    preview_time: float = param(0.2, 0.0, 5.0, 's', 'the platform rate over the horizon is '
+                                'extrapolated with alpha (eq. 2.10) up to this time, then held')
     tighten_gain: float = param(1.0, 0.0, 100.0, '',
                                 'input bounds shrink by this x the 1-sigma a_app uncertainty')
     tighten_max: float = param(3.0, 0.0, 50.0, 'm/s^2', 'largest tightening')
@@ -224,14 +218,6 @@ class MpcConfig:
                                               'attitude gain at 0.4 / its axis\'s delay '
                                               '(roll/pitch from latency until the first '
                                               'estimate; yaw estimated on its own)')
-    direct_solve: bool = param(True, doc='when the unconstrained optimum (one Cholesky solve) '
-                                         'satisfies every constraint it is the QP\'s exact '
-                                         'solution and OSQP is skipped; off: OSQP every step')
-    prepare_ahead: bool = param(True, doc='build each step\'s QP between steps, from the '
-                                          'previous step\'s platform estimate (omega and the '
-                                          'weights; alpha to first order, a_app, d and the '
-                                          'state enter fresh): the step itself then only '
-                                          'solves. Off: from the newest estimate, in the step')
     max_iter: int = param(400, 10, 100000, '', 'OSQP iteration limit')
     eps_abs: float = param(1e-4, 1e-9, 1.0, '', 'OSQP absolute tolerance')
     eps_rel: float = param(1e-4, 1e-9, 1.0, '', 'OSQP relative tolerance')

@@ -2,8 +2,8 @@
 
 One control step = gain scheduling (eqs. 3.7-3.8), the LTV model with compensation (eqs.
 3.1-3.3) and the condensed QP (`prepare`), then the relative-state filter, uncertainty
-tightening, the MPC solve and the setpoint mapping (`step`). With mpc.prepare_ahead the first
-part runs between steps, from the platform estimate of the previous step (its omega
+tightening, the MPC solve and the setpoint mapping (`step`). The first part runs between
+steps (`prepare`), from the platform estimate of the previous step (its omega
 extrapolated by one period), so that the time from the newest measurements to the setpoint
 is only the second part; a_app, d and the relative state always enter fresh, the newest alpha
 to first order. The Table 5
@@ -81,7 +81,7 @@ class CgsMpcController:
         self.scheduler = GainScheduler(cfg.scheduling, cfg.adaptive_weights, cfg.mpc.dt,
                                        cfg.mpc.terminal)
         self.mpc = LtvMpc(cfg.mpc, cfg.vehicle)
-        self.mapper = SetpointMapper(cfg.vehicle, cfg.mpc.dt)
+        self.mapper = SetpointMapper(cfg.vehicle)
         self.filter = RelativeStateFilter(cfg.relative_filter)
         self.latency = LatencyPredictor(MAX_LATENCY, cfg.mpc.dt)
         self.actuation = self.yaw_actuation = None
@@ -89,8 +89,7 @@ class CgsMpcController:
             self.actuation = ActuationEstimator(cfg.mpc.dt, axes=(0, 1))
             self.yaw_actuation = ActuationEstimator(cfg.mpc.dt, axes=(2,), phase=1.0)
         m = cfg.mpc
-        n = (min(m.horizon, math.ceil(m.preview_time / m.dt - 1e-9) + 1)
-             if m.preview == 'extrapolate' else 1)
+        n = min(m.horizon, math.ceil(m.preview_time / m.dt - 1e-9) + 1)
         self._preview_tau = np.minimum(np.arange(n) * m.dt, m.preview_time)[:, None]
         self.state: RelativeState | None = None
         self.platform: PlatformEstimate | None = None
@@ -182,8 +181,8 @@ class CgsMpcController:
 
     def _horizon_params(self, est: PlatformEstimate, shift: float):
         """omega (n,3) and alpha (3,) over the distinct stages of the horizon (the last one
-        holds to its end), `shift` seconds after the estimate: frozen (one stage), or omega
-        extrapolated with alpha up to preview_time."""
+        holds to its end), `shift` seconds after the estimate: omega extrapolated with alpha
+        up to preview_time."""
         return est.omega_G + (self._preview_tau + shift) * est.alpha_G, est.alpha_G
 
     def _tightening(self, est: PlatformEstimate) -> float:
@@ -195,13 +194,12 @@ class CgsMpcController:
         return float(min(self.cfg.mpc.tighten_gain * sigma, self.cfg.mpc.tighten_max))
 
     def prepare(self) -> None:
-        """Prepare the next step now: the actuation fits that are due and (mpc.prepare_ahead)
-        its QP from the platform estimate the previous step used and the relative-state
-        filter's prediction over the period; call it between steps, when there is time.
-        `step` does it itself when it was not called, with the same result."""
+        """Prepare the next step now: the actuation fits that are due and its QP from the
+        platform estimate the previous step used and the relative-state filter's prediction
+        over the period; call it between steps, when there is time. `step` does it itself
+        when it was not called, with the same result."""
         self._identify()
-        if (self.cfg.mpc.prepare_ahead and self._prepared is None
-                and self._used is not None):
+        if self._prepared is None and self._used is not None:
             self._prepared = self._prepare(self._used, self.cfg.mpc.dt)
             self._predict_filter()
 
@@ -292,8 +290,9 @@ class CgsMpcController:
             self.mapper.limit_attitude_gains(ATTITUDE_MARGIN / max(delay, cfg.mpc.dt),
                                              None if yaw is None else
                                              ATTITUDE_MARGIN / max(yaw, cfg.mpc.dt))
-        mapped = self.mapper.map(t, sol.u0, sol.u1, R_now, est.omega_G, self.yaw_ref)
+        mapped = self.mapper.map(t, sol.u0, R_now, est.omega_G, self.yaw_ref)
         sp = mapped.setpoint
+        sp = Setpoint(sp.t, sp.thrust, sp.rates_A, R_G_A.T @ mapped.R_G_Ad)
         self.latency.record(sp, sol.u0)
         if self.actuation is not None:
             for estimator in (self.actuation, self.yaw_actuation):

@@ -204,7 +204,7 @@ class FlightSupervisor:
         est = self.controller.platform
         omega_G = est.omega_G if est is not None else np.zeros(3)
         hover = GRAVITY * E3
-        sp = self.controller.mapper.map(t, hover, hover, R_G_A, omega_G, yaw_of(R_G_A)).setpoint
+        sp = self.controller.mapper.map(t, hover, R_G_A, omega_G, yaw_of(R_G_A)).setpoint
         self.report = StepReport(t=t, mode=self.phase, phase=self.phase)
         return sp
 

@@ -125,13 +125,40 @@ def rotvec_to_rot(v) -> np.ndarray:
 
 
 def quat_multiply(a, b) -> np.ndarray:
-    """Hamilton product a (x) b of [w, x, y, z] quaternions."""
+    """Hamilton product a (x) b of [w, x, y, z] quaternions, (..., 4) broadcast; two single
+    quaternions take a scalar path (the simulator's per-sample calls)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape == b.shape == (4,):
+        aw, ax, ay, az = a.tolist()
+        bw, bx, by, bz = b.tolist()
+        return np.array([aw * bw - ax * bx - ay * by - az * bz,
+                         aw * bx + ax * bw + ay * bz - az * by,
+                         aw * by - ax * bz + ay * bw + az * bx,
+                         aw * bz + ax * by - ay * bx + az * bw])
     aw, av = a[..., :1], a[..., 1:]
     bw, bv = b[..., :1], b[..., 1:]
     w = aw * bw - np.sum(av * bv, axis=-1, keepdims=True)
     v = aw * bv + bw * av + cross(av, bv)
     return np.concatenate([w, v], axis=-1)
+
+
+def quat_conjugate(q) -> np.ndarray:
+    """[w, -x, -y, -z]: the inverse of a unit quaternion, (..., 4)."""
+    return np.asarray(q, dtype=float) * _CONJUGATE
+
+
+_CONJUGATE = np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def rotvec_to_quat(rotvec) -> np.ndarray:
+    """[w, x, y, z] of the rotation vector (axis * angle), (..., 3) -> (..., 4)."""
+    rotvec = np.asarray(rotvec, dtype=float)
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(angle / 2) / angle, with its Taylor expansion near zero
+    safe = np.where(angle > 1e-8, angle, 1.0)
+    k = np.where(angle > 1e-8, np.sin(half) / safe, 0.5 - angle * angle / 48.0)
+    return np.concatenate([np.cos(half), k * rotvec], axis=-1)
 
 
 def quat_normalize(q) -> np.ndarray:
@@ -143,9 +170,27 @@ def quat_normalize(q) -> np.ndarray:
     return q / n
 
 
-def rpy_to_rot(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll): body (FLU) to parent (ENU) for Z-Y-X Euler angles."""
-    return Rotation.from_euler('ZYX', [yaw, pitch, roll]).as_matrix()
+def rpy_to_rot(roll, pitch, yaw) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll): body (FLU) to parent (ENU) for Z-Y-X Euler angles;
+    array arguments give (..., 3, 3)."""
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    return np.stack([
+        np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], axis=-1),
+        np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], axis=-1),
+        np.stack([-sp, cp * sr, cp * cr], axis=-1)], axis=-2)
+
+
+def rpy_to_quat(roll, pitch, yaw) -> np.ndarray:
+    """[w, x, y, z] of Rz(yaw) Ry(pitch) Rx(roll) (= qz (x) qy (x) qx); arrays give (..., 4)."""
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
+    cy, sy = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+    return np.stack([cr * cp * cy + sr * sp * sy,
+                     sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy], axis=-1)
 
 
 def rot_to_rpy(r) -> np.ndarray:

@@ -34,7 +34,7 @@ def finite(*values) -> bool:
     dtype's maximum, 1.8e308 for float64, 3.4e38 for float32). One sum per argument: cheaper
     than np.isfinite on 3-vectors."""
     total = 0.0
-    for v in values:
-        total += v if isinstance(v, float) else (v.sum() if isinstance(v, np.ndarray)
-                                                 else np.sum(v))
+    for v in values:          # Python floats: inf - inf is NaN without numpy's warning
+        total += v if isinstance(v, float) else float(v.sum() if isinstance(v, np.ndarray)
+                                                      else np.sum(v))
     return math.isfinite(total)

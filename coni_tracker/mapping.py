@@ -2,8 +2,7 @@
 
 The thrust direction follows u_G; the heading follows the reference yaw in G. Body rates are
 an attitude-error law on SO(3) plus the feed-forward of the platform rotation R_A_G omega_G
-that eq. (1.9) requires to hold a relative attitude and, optionally (`vehicle.plan_rate_ff`,
-off by default), the rate of the planned thrust direction.
+that eq. (1.9) requires to hold a relative attitude.
 """
 from __future__ import annotations
 
@@ -37,17 +36,19 @@ def desired_attitude(u_G: np.ndarray, yaw_G: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MappedSetpoint:
-    """The setpoint plus what the mapping had to clip (for violation accounting)."""
+    """The setpoint plus what the mapping had to clip (for violation accounting) and the
+    desired attitude R_G_Ad the rates steer to."""
     setpoint: Setpoint
     saturated: bool
     attitude_error: float
+    R_G_Ad: np.ndarray
 
 
 class SetpointMapper:
     """u_G (thrust acceleration in G) -> Setpoint(thrust, rates_A)."""
 
-    def __init__(self, cfg: VehicleConfig, dt: float):
-        self.cfg, self.dt = cfg, dt
+    def __init__(self, cfg: VehicleConfig):
+        self.cfg = cfg
         self.k_att = np.array([cfg.k_att_rp, cfg.k_att_rp, cfg.k_att_yaw])
         self.rate_max = np.array([cfg.rate_max_rp, cfg.rate_max_rp, cfg.rate_max_yaw])
 
@@ -58,7 +59,7 @@ class SetpointMapper:
         self.k_att[2] = self.cfg.k_att_yaw if k_yaw_max is None else min(self.cfg.k_att_yaw,
                                                                           k_yaw_max)
 
-    def map(self, t: float, u0_G, u1_G, R_G_A, omega_G, yaw_G: float) -> MappedSetpoint:
+    def map(self, t: float, u0_G, R_G_A, omega_G, yaw_G: float) -> MappedSetpoint:
         """Thrust = u0 projected on the body z axis; rates = -K e_R + feed-forwards, clipped."""
         cfg = self.cfg
         R_d = desired_attitude(u0_G, yaw_G)
@@ -69,18 +70,12 @@ class SetpointMapper:
         rates = -self.k_att * e_R
         if cfg.platform_rate_ff:
             rates += R_G_A.T @ omega_G                    # eq. (1.9): follow the platform
-        if cfg.plan_rate_ff:
-            z0 = R_d[:, 2]
-            z1 = u1_G / np.linalg.norm(u1_G)
-            z_dot = (z1 - z0) / self.dt
-            w_d = np.array([-R_d[:, 1] @ z_dot, R_d[:, 0] @ z_dot, 0.0])  # in the desired body
-            rates += R_G_A.T @ R_d @ w_d
         thrust = float(u0_G @ R_G_A[:, 2])
         thrust_c = min(max(thrust, cfg.thrust_min), cfg.thrust_max)
         rates_c = np.minimum(np.maximum(rates, -self.rate_max), self.rate_max)
         saturated = thrust_c != thrust or bool((rates_c != rates).any())
         return MappedSetpoint(Setpoint(t, thrust_c, rates_c), saturated,
-                              math.sqrt(float(e_R @ e_R)))
+                              math.sqrt(float(e_R @ e_R)), R_d)
 
     def hold(self, t: float, hover_thrust: float) -> Setpoint:
         """Hover thrust and zero rates: what to send without a relative state."""

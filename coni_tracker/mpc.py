@@ -25,7 +25,7 @@ builds everything that depends on the model matrices and the weights, the Hessia
 Cholesky factor and the linear term as a matrix F with f = F [x0; g; 1]; `finish` takes the
 initial state and the affine term, forms f and solves. When the unconstrained minimiser
 satisfies every constraint it is the exact QP solution (the problem is convex) and costs two
-triangular solves; otherwise (or with mpc.direct_solve off) OSQP, set up once, solves it: each
+triangular solves; otherwise OSQP, set up once, solves it: each
 such step updates only P's values and the q, l, u vectors.
 """
 from __future__ import annotations
@@ -210,11 +210,10 @@ class PreparedQp:
 
 @dataclass(frozen=True)
 class MpcSolution:
-    """One step's result: the first two inputs, the solver report (status `DIRECT` and 0
+    """One step's result: the first input, the solver report (status `DIRECT` and 0
     iterations when no constraint was active and OSQP was skipped) and, on demand, the
     predicted states. solve_ms: `finish` plus the `prepare` it used (wherever that ran)."""
     u0: np.ndarray
-    u1: np.ndarray
     status: str
     iterations: int
     solve_ms: float
@@ -461,7 +460,7 @@ class LtvMpc:
         f = prep.linear_term(x0, g)
         u_ref = prep.u_ref_M - g
         lo, hi = self._bounds(u_ref, tighten)
-        U = self._direct(prep, f, lo, hi) if self.cfg.direct_solve else None
+        U = self._direct(prep, f, lo, hi)
         direct = U is not None
         if direct:
             status, iterations, ok = DIRECT, 0, True
@@ -473,7 +472,7 @@ class LtvMpc:
         self._u_prev = U.copy()
         Uc = U.reshape(self.Nc, 3)
         solve_ms = prep.prepare_ms + 1e3 * (time.perf_counter() - t_start)
-        return MpcSolution(u0=Uc[0].copy(), u1=Uc[min(1, self.Nc - 1)].copy(),
+        return MpcSolution(u0=Uc[0].copy(),
                            status=status, iterations=iterations, solve_ms=solve_ms,
                            fallback=not ok, _rollout=(np.array(x0, dtype=float), prep.A,
                                                       prep.B, np.array(g, dtype=float),

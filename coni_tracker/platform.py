@@ -4,9 +4,10 @@ from __future__ import annotations
 import numpy as np
 
 from coni_tracker.config import ControllerConfig
+from coni_tracker.platform_model import alpha_meas_std
 from coni_tracker.preprocessing import ImuPreprocessor
 from coni_tracker.types import ImuSample, PlatformEstimate, PlatformMeasurement
-from coni_tracker.ukf import PlatformUkf, alpha_meas_std
+from coni_tracker.ukf import PlatformUkf
 
 
 class PlatformPipeline:

@@ -10,7 +10,8 @@ Which omega/alpha go into that compensation (see `ImuPreprocessor.update`): the 
 omega_c = omega_meas - tau alpha_meas (the derivative filter's own low-pass state) and
 alpha_c = alpha_meas, a kinematically consistent pair (alpha_meas is exactly d/dt omega_c).
 The alpha_meas noise this puts into a_app_meas (r x noise, ~2 m/s^2 at r = 0.3 m) is removed
-by the UKF through the cross-covariance it puts in R (`coni_tracker.ukf.measurement_noise`).
+by the UKF through the cross-covariance it puts in R
+(`coni_tracker.platform_model.measurement_noise`).
 """
 from __future__ import annotations
 

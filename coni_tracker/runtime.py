@@ -3,14 +3,17 @@
 The controller's matrices are small (<= 75 x 75); multi-threaded BLAS on them costs more in
 thread hand-off than it gains, and on a loaded 2-core computer it was measured 7x slower
 (scipy's DARE: 5.0 ms vs 0.7 ms). Entry points call `limit_blas_threads` and `die_with_parent`
-once at start-up and `settle_before_loop` once the nodes are built.
+once at start-up and `settle_before_loop` once the nodes are built; `run_realtime` puts the
+loop's thread ahead of every normal process.
 """
+import argparse
 import ctypes
 import gc
 import inspect
 import os
 import signal
 import sys
+import threading
 
 import numpy  # noqa: F401  (load numpy's and scipy's BLAS before limiting them)
 import scipy.linalg  # noqa: F401
@@ -33,6 +36,54 @@ def settle_before_loop() -> None:
     inspect.getframeinfo(inspect.currentframe())
     gc.collect()
     gc.freeze()
+
+
+RT_PRIORITY_MAX = 98
+"""Highest SCHED_FIFO priority a node may take: 99 is left to the kernel's own watchdogs."""
+
+
+def add_rt_priority_argument(parser, whose: str = 'every thread (callbacks, middleware)') -> None:
+    """`--rt-priority N` (0..RT_PRIORITY_MAX, default 0: the normal policy) on `parser`: the
+    option of every node process and of the launcher that passes it on."""
+    def priority(text: str) -> int:
+        value = int(text)
+        if not 0 <= value <= RT_PRIORITY_MAX:
+            raise argparse.ArgumentTypeError(f'{value} is not in [0, {RT_PRIORITY_MAX}]')
+        return value
+    parser.add_argument('--rt-priority', type=priority, default=0, metavar='N',
+                        help=f'run {whose} under SCHED_FIFO at priority N, ahead of every normal '
+                             f'process (1..{RT_PRIORITY_MAX}; needs root, CAP_SYS_NICE or an '
+                             'rtprio limit; default 0: the normal policy)')
+
+
+def run_realtime(priority: int) -> int:
+    """Run every thread of this process under SCHED_FIFO at `priority` (1..RT_PRIORITY_MAX);
+    returns how many threads were moved.
+
+    A thread then runs the moment it is ready (a timer due, a message in), ahead of every
+    normal process however busy the computer is, and keeps the CPU until it waits again. All
+    threads, not only the executor's: a message reaches a callback through the middleware's
+    receive threads, and a receive thread left at the normal policy waits for a CPU behind the
+    other processes while the executor's timers go on (a bridge whose watchdog finds no
+    setpoint that is in fact queued in its own process). Threads started later inherit the
+    policy. Raises PermissionError without root, CAP_SYS_NICE or an rtprio limit
+    (limits.conf) of at least `priority`."""
+    if not 1 <= priority <= RT_PRIORITY_MAX:
+        raise ValueError(f'real-time priority {priority}: not in [1, {RT_PRIORITY_MAX}]')
+    param = os.sched_param(priority)
+    os.sched_setscheduler(0, os.SCHED_FIFO, param)        # the caller first: refusals raise
+    moved = 1
+    own = threading.get_native_id()
+    for name in os.listdir('/proc/self/task'):
+        tid = int(name)
+        if tid == own:
+            continue
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            moved += 1
+        except ProcessLookupError:                       # the thread ended meanwhile
+            pass
+    return moved
 
 
 PARENT_ENV = 'CONI_TRACKER_PARENT_PID'

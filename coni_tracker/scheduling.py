@@ -5,8 +5,8 @@ The scheduling index eta in [0, 1] grows with non-inertial intensity and estimat
 Since the ratio Q/R falls as eta rises, strong dynamics give a gentler, smoother controller.
 
 Eq. (3.8) low-pass filters Q, R and S. We filter eta itself and evaluate the weights at the
-filtered eta: for weights affine in eta (Q, S; R with r_interp = linear) this is exactly
-eq. (3.8), and it keeps every weight on its Table 4 curve otherwise. It also lets the terminal
+filtered eta: for the weights affine in eta (Q, S) this is exactly eq. (3.8), and it keeps R,
+interpolated geometrically (it spans 100x), on its curve. It also lets the terminal
 weight, the DARE solution at the nominal point, come from a table over eta computed once.
 """
 from __future__ import annotations
@@ -108,16 +108,16 @@ class GainScheduler:
                   for end in ('min', 'max'))
         lo[2], hi[2] = lo[2] * cfg.r_scale, hi[2] * cfg.r_scale    # R's row (BLOCKS order)
         self._lo, self._span = lo, hi - lo
-        self._r_ratio = hi[2] / lo[2] if cfg.r_interp == 'geometric' else None
+        self._r_ratio = hi[2] / lo[2]          # R spans 100x: interpolated geometrically
         self._terminal_table = _dare_table(cfg, float(dt)) if terminal == 'dare' else None
         self.eta: float | None = None
         self.weights: Weights | None = None
 
     def target(self, eta: float) -> dict[str, np.ndarray]:
-        """Weights at eta; R is scaled by r_scale and interpolated as configured."""
+        """Weights at eta: linear between min and max; R scaled by r_scale and geometric
+        (R_min (R_max / R_min)^eta)."""
         rows = self._lo + eta * self._span
-        if self._r_ratio is not None:
-            rows[2] = self._lo[2] * self._r_ratio ** eta
+        rows[2] = self._lo[2] * self._r_ratio ** eta
         return dict(zip(self.BLOCKS, rows, strict=True))
 
     def terminal(self, eta: float, blocks: dict[str, np.ndarray]) -> np.ndarray:

@@ -50,7 +50,12 @@ class RelativeState:
 
 @dataclass(frozen=True)
 class Setpoint:
-    """Collective mass-normalized thrust [m/s^2] and FLU body rates [rad/s]."""
+    """Collective mass-normalized thrust [m/s^2] and FLU body rates [rad/s].
+
+    `R_A_Ad`: with an MPC step, the attitude the rates steer to, relative to the UAV attitude
+    of the relative state the step used (an attitude-target autopilot interface composes it
+    with its own attitude of that time); None when the setpoint holds, idles or takes off."""
     t: float
     thrust: float
     rates_A: np.ndarray
+    R_A_Ad: np.ndarray | None = None

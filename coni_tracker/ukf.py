@@ -1,4 +1,5 @@
-"""Platform UKF over x = [omega_G, alpha_G, a_app_G] (paper section 3, eqs. 2.1-2.11).
+"""Platform UKF over x = [omega_G, alpha_G, a_app_G] (paper section 3, eqs. 2.6-2.10) on the
+model of `coni_tracker.platform_model` (eqs. 2.1-2.5, 2.11).
 
 Built on filterpy's `UnscentedKalmanFilter` with `MerweScaledSigmaPoints` (eqs. 2.6-2.9); the
 square root handed to the sigma points repairs a covariance that is not positive definite.
@@ -6,102 +7,33 @@ square root handed to the sigma points repairs a covariance that is not positive
 takes the sigma points from the Cholesky factor of the symmetrised P (one LAPACK Cholesky,
 `linalg.upper_cholesky`, per predict and per update, instead of five scipy calls per
 measurement).
+
+One module for one object: `PlatformUkf`'s update rate, its batching on the ticks, its repairs
+and restarts and its preview are one state machine over the same x, P and time, and read
+best together (the model it filters is in `coni_tracker.platform_model`).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-import scipy.linalg
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
-from coni_tracker.frames import skew
 from coni_tracker.linalg import finite, solve_right_spd, upper_cholesky
 from coni_tracker.noise_monitor import NoiseMonitor
-from coni_tracker.preprocessing import alpha_meas_noise_std, compensation
+from coni_tracker.platform_model import (
+    DIM_X,
+    alpha_meas_std,
+    confidence,
+    measurement_noise,
+    process_model,
+    process_noise,
+    transition_matrix,
+)
+from coni_tracker.preprocessing import compensation
 from coni_tracker.stamps import REBASED, StampOrder
 from coni_tracker.types import PlatformEstimate, PlatformMeasurement
-
-DIM_X = 9
-I3 = np.eye(3)
-
-
-def process_model(x, dt: float) -> np.ndarray:
-    """Eq. (2.4): omega += alpha dt; alpha and a_app are random walks (their mean is held).
-
-    x: (9,) state or (k, 9) batch of states (the sigma points)."""
-    x = np.asarray(x, dtype=float)
-    out = x.copy()
-    out[..., 0:3] += x[..., 3:6] * dt
-    return out
-
-
-def transition_matrix(dt: float) -> np.ndarray:
-    """F of eq. (2.4) (the process model is linear): x_{k+1} = F x_k."""
-    F = np.eye(DIM_X)
-    F[0:3, 3:6] = dt * I3
-    return F
-
-
-def process_noise(dt: float, q_omega: float, q_alpha: float, q_a: float,
-                  dt_nominal: float) -> np.ndarray:
-    """Q(dt) of eqs. (2.4)-(2.5) for an arbitrary interval dt.
-
-    The q_* are per-step stds at the nominal interval dt_nominal; they define white-noise
-    densities q^2 / dt_nominal driving omega' = alpha + w_omega, alpha' = w_alpha,
-    a_app' = w_a. The exact discretisation over dt (the constant-acceleration model's Q) is
-
-        Q_ww = (q_omega^2 dt + q_alpha^2 dt^3 / 3) / dt_n,   Q_wa = q_alpha^2 dt^2 / (2 dt_n),
-        Q_aa(alpha) = q_alpha^2 dt / dt_n,                    Q_aa(a_app) = q_a^2 dt / dt_n,
-
-    so the random walks' variance grows linearly with time whatever the sample intervals, and
-    at dt = dt_nominal the alpha and a_app blocks are exactly q_alpha^2 I and q_a^2 I.
-    """
-    s = dt / dt_nominal
-    Q = np.zeros((DIM_X, DIM_X))
-    Q[0:3, 0:3] = (q_omega ** 2 * s + q_alpha ** 2 * s * dt ** 2 / 3.0) * I3
-    Q[0:3, 3:6] = Q[3:6, 0:3] = 0.5 * q_alpha ** 2 * s * dt * I3
-    Q[3:6, 3:6] = q_alpha ** 2 * s * I3
-    Q[6:9, 6:9] = q_a ** 2 * s * I3
-    return Q
-
-
-def measurement_noise(sigma_omega: float, sigma_alpha: float, sigma_a: float,
-                      r_G=None, alpha_row: bool = True) -> np.ndarray:
-    """R of eqs. (2.3), (2.5) for z = [omega_meas, (alpha_meas), a_app_meas or f_imu_G].
-
-    Diagonal (sigma_omega^2, sigma_alpha^2, sigma_a^2) when the lever arm is handled in h(x)
-    (r_G None). When a_app_meas was compensated before the filter (eq. 2.2, r_G given), its
-    noise is v_a = v_f - v_alpha x r_G = v_f + [r_G x] v_alpha: the alpha_meas noise enters
-    a_app_meas, so R gets the off-diagonal block [r x] Sigma_alpha (paper 3.5: 'small
-    off-diagonal terms can be added to R') and R_aa = sigma_a^2 I + [r x] Sigma_alpha [r x]'.
-    With that block the H = I filter is the linear change of variables of the one with
-    h(x) = a_app + alpha x r: for the tangential term the two lever-arm placements are the
-    same filter (the centripetal term differs: low-passed gyro vs the state's omega). Without
-    an alpha_meas row the block cannot be represented and only R_aa is inflated (measured:
-    a_app RMSE 0.23 instead of 0.13-0.14 m/s^2 at r = (0.3, 0, 0.2) m).
-    """
-    A = skew(np.zeros(3) if r_G is None else np.asarray(r_G, dtype=float))
-    S_alpha = sigma_alpha ** 2 * I3
-    R_aa = sigma_a ** 2 * I3 + A @ S_alpha @ A.T
-    if not alpha_row:
-        return scipy.linalg.block_diag(sigma_omega ** 2 * I3, R_aa)
-    R = scipy.linalg.block_diag(sigma_omega ** 2 * I3, S_alpha, R_aa)
-    R[6:9, 3:6] = A @ S_alpha
-    R[3:6, 6:9] = (A @ S_alpha).T
-    return R
-
-
-def alpha_meas_std(cfg: UkfConfig, alpha_cutoff_hz: float, sigma_omega: float,
-                   n_mean: int = 1) -> float:
-    """Std of alpha_meas, or of the mean of n_mean consecutive ones, for gyro noise
-    sigma_omega: that of the preprocessor's derivative filter at the nominal rate
-    (`alpha_meas_noise_std`) with sigma_alpha_auto, else cfg.sigma_alpha / sqrt(n_mean)."""
-    if cfg.sigma_alpha_auto:
-        return alpha_meas_noise_std(sigma_omega, 1.0 / cfg.nominal_rate_hz, alpha_cutoff_hz,
-                                    n_mean=n_mean)
-    return cfg.sigma_alpha / math.sqrt(n_mean)
 
 
 def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
@@ -131,11 +63,6 @@ def closes_tick(t: float, tick: float, interval: float | None) -> bool:
     # window's start, computed apart, round alike, so no tick falls between them
     a = (t - 0.25 * interval) / tick - 1e-3
     return math.ceil(a) < math.ceil(a + interval / tick)
-
-
-def confidence(P, gamma_p: float) -> float:
-    """Eq. (2.11): c_ukf = 1 / (1 + tr(P) / gamma_p), in (0, 1]."""
-    return 1.0 / (1.0 + float(P.trace()) / gamma_p)
 
 
 def unscented_transform(sigmas, Wm, Wc, noise_cov) -> tuple[np.ndarray, np.ndarray]:
@@ -216,31 +143,28 @@ class PlatformUkf:
     Process (eq. 2.4) over the actual interval between updates, Q from `process_noise`
     (per-step q_* at cfg.nominal_rate_hz, scaled exactly with dt).
 
-    Update rate: with update_period > 0 (`from_config`: the control period when
-    cfg.update_on_ticks) the measurements are collected and the filter updates once per tick,
-    on the last measurement at or before it (`closes_tick`), with the mean of the n collected
-    ones at their mean time and R for that mean (gyro and accelerometer variance / n, the
-    correlated alpha_meas by `alpha_meas_noise_std(n_mean=n)`). At 200 Hz and 100 Hz ticks
-    this halves the filter's cost for the same information; the paper's UKF runs at 100 Hz.
-    With update_period 0 every measurement is one update.
+    Update rate: with update_period > 0 (`from_config`: the control period when the lever arm
+    is compensated before the filter) the measurements are collected and the filter updates
+    once per tick, on the last measurement at or before it (`closes_tick`), with the mean of
+    the n collected ones at their mean time and R for that mean (gyro and accelerometer
+    variance / n, the correlated alpha_meas by `alpha_meas_noise_std(n_mean=n)`). At 200 Hz
+    and 100 Hz ticks this halves the filter's cost for the same information; the paper's UKF
+    runs at 100 Hz. With update_period 0 every measurement is one update.
 
-    Measurement (eqs. 2.1-2.3), rows chosen by the switches:
+    Measurement (eqs. 2.1-2.3), by the lever arm's placement:
       * lever_arm_in_ukf False (paper): z = [omega_meas, alpha_meas, a_app_meas], h(x) = x
         (H = I, eq. 2.3), a_app_meas compensated by `ImuPreprocessor` (eq. 2.2). R then has
         the alpha_meas x r_G cross block (`measurement_noise`); with it both placements give
         the same estimate (measured: a_app RMSE within 2%);
       * lever_arm_in_ukf True: z = [omega_meas, alpha_meas, f_imu_G] with
-        h(x) = [omega, alpha, a_app + alpha x r_G + omega x (omega x r_G)] (Fig. 2 inverted);
-      * cfg.use_alpha_meas False drops the alpha_meas row: alpha is then observed through the
-        gyro and omega' = alpha only.
+        h(x) = [omega, alpha, a_app + alpha x r_G + omega x (omega x r_G)] (Fig. 2 inverted).
 
     alpha_meas is the filtered derivative of the same gyro samples: a deterministic function
     of the omega_meas history whose noise is 0.96-correlated with the current gyro noise and
-    has no DC content. It carries no information beyond omega_meas. Weighted with its true
-    std (sigma_alpha_auto, ~5.4 rad/s^2 at 200 Hz / 6 Hz) it changes the estimate by < 2%
-    (measured); weighted with the paper's 0.2 rad/s^2 it is trusted as if independent: the
-    alpha error grows 5-7x while tr(P) shrinks 8x (c_ukf reports 0.97). The row is kept by
-    default because the preprocessor placement needs it for the cross block.
+    has no DC content. It carries no information beyond omega_meas, so it is weighted with its
+    true std (`alpha_meas_std`, ~5.4 rad/s^2 at 200 Hz / 6 Hz), at which it barely moves the
+    estimate; the paper's 0.2 rad/s^2 would trust it as if independent (test_ukf.py checks
+    both). The row stays because the preprocessor placement needs it for the cross block.
 
     Attributes:
         x: (9,) state [omega_G rad/s, alpha_G rad/s^2, a_app_G m/s^2] (eq. 2.1).
@@ -248,7 +172,7 @@ class PlatformUkf:
         Q: (9, 9) process noise of the last prediction (`process_noise`).
         R: (m, m) measurement noise, m = 9 or 6 (`measurement_noise`: diagonal sigma_omega^2,
             sigma_alpha^2, sigma_a^2, plus the lever-arm cross block in the paper placement).
-        sigma_alpha: alpha_meas std used in R (`alpha_meas_noise_std` when sigma_alpha_auto).
+        sigma_alpha: alpha_meas std used in R (`alpha_meas_std`).
         r_G: (3,) IMU lever arm in G [m].
         t: filter time [s] (time of x, P); t_meas: time of the last accepted measurement.
         update_period: tick of the batched updates [s]; 0: one update per measurement.
@@ -263,7 +187,7 @@ class PlatformUkf:
     def __init__(self, cfg: UkfConfig, lever_arm_G, lever_arm_in_ukf: bool = False, *,
                  alpha_cutoff_hz: float | None = None, update_period: float = 0.0):
         """lever_arm_G: IMU position r_G [m] (the preprocessor's lever_arm); alpha_cutoff_hz:
-        the preprocessor's derivative cutoff, for sigma_alpha_auto (default: the
+        the preprocessor's derivative cutoff, for the alpha_meas std (default: the
         `PreprocessConfig` default). `from_config` takes both from a PreprocessConfig.
         update_period: batch the updates on ticks of this period [s] (0: none)."""
         if not (math.isfinite(update_period) and update_period >= 0.0):
@@ -276,11 +200,9 @@ class PlatformUkf:
         if alpha_cutoff_hz is None:
             alpha_cutoff_hz = PreprocessConfig().alpha_cutoff_hz
         self.alpha_cutoff_hz = float(alpha_cutoff_hz)
-        self._alpha_row = bool(cfg.use_alpha_meas)
         self._noise_std = (cfg.sigma_omega, cfg.sigma_a)    # per-sample gyro, accelerometer
         self._R_units = tuple(                               # R at unit variances
-            measurement_noise(*unit, None if self.lever_arm_in_ukf else self.r_G,
-                              self._alpha_row)
+            measurement_noise(*unit, None if self.lever_arm_in_ukf else self.r_G)
             for unit in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
         self._R_of_n: dict[int, np.ndarray] = {}             # R per n at _noise_std
         R = self._measurement_noise(1)
@@ -362,9 +284,13 @@ class PlatformUkf:
     def from_config(cls, preprocess: PreprocessConfig, cfg: UkfConfig,
                     tick: float | None = None) -> PlatformUkf:
         """The UKF matching an `ImuPreprocessor(preprocess)`: its lever arm, its placement
-        switch (lever_arm_in) and its derivative cutoff; updates batched on the control period
-        `tick` [s] when cfg.update_on_ticks (tick None: one update per measurement)."""
-        period = tick if (cfg.update_on_ticks and tick) else 0.0
+        (lever_arm_in) and its derivative cutoff. Updates are batched on the control period
+        `tick` [s] (tick None: one update per measurement) when the lever arm is compensated
+        before the filter, as the paper's 100 Hz UKF: half the cost at 200 Hz for the same
+        information. With the lever arm in h(x) every measurement is one update: there a
+        batch can straddle a UGV step and the step detector opens P_aa twice."""
+        batched = tick and preprocess.lever_arm_in == 'preprocessor'
+        period = tick if batched else 0.0
         return cls(cfg, preprocess.lever_arm, preprocess.lever_arm_in == 'ukf',
                    alpha_cutoff_hz=preprocess.alpha_cutoff_hz, update_period=period)
 
@@ -395,14 +321,13 @@ class PlatformUkf:
         or the lever-arm model at the IMU (Fig. 2): f_imu_G = a_app + alpha x r_G +
         omega x (omega x r_G), the preprocessor's `compensation`."""
         if not self.lever_arm_in_ukf:
-            return X if self._alpha_row else X[:, [0, 1, 2, 6, 7, 8]]
+            return X
         f_imu = X[:, 6:9] + compensation(X[:, 0:3], X[:, 3:6], self.r_G)
-        return np.concatenate([X[:, 0:6] if self._alpha_row else X[:, 0:3], f_imu], axis=1)
+        return np.concatenate([X[:, 0:6], f_imu], axis=1)
 
     def _z(self, meas: PlatformMeasurement) -> np.ndarray:
         acc = meas.f_imu_G if self.lever_arm_in_ukf else meas.a_app_G
-        parts = (meas.omega_G, meas.alpha_G, acc) if self._alpha_row else (meas.omega_G, acc)
-        return np.asarray(parts, dtype=float).reshape(-1)
+        return np.concatenate((meas.omega_G, meas.alpha_G, acc)).astype(float)
 
     def _process_noise(self, dt: float) -> np.ndarray:
         """`process_noise` for this filter's q_*, cached per interval (a few distinct ones)."""

@@ -1,33 +1,48 @@
-"""The simulator and the three onboard nodes on simulated time, in lockstep.
+"""The simulator and the onboard nodes on simulated time.
 
     ros2 launch coni_tracker sim.launch.py [params_file:=my_params.yaml] [scenario:=low_dynamic]
+                                           [mode:=lockstep|realtime] [composed:=true|false]
+                                           [namespace:=uav1]
+
+`mode:=lockstep` (default): the simulator waits for each step's setpoint (results independent
+of the machine's load); `realtime`: it paces simulated time by the wall clock. The settings of
+each mode are config/launch/sim_<mode>.yaml. `namespace:=uav1` puts the simulator and the
+onboard nodes under /uav1 (the simulated UGV's topics stay global).
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
+from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 
 def generate_launch_description():
-    default_params = os.path.join(get_package_share_directory('coni_tracker'), 'config',
-                                  'ros_params.yaml')
+    share = get_package_share_directory('coni_tracker')
     params = LaunchConfiguration('params_file')
-    sim_time = {'use_sim_time': True}
+    settings = [os.path.join(share, 'config', 'launch', 'sim_'), LaunchConfiguration('mode'),
+                '.yaml']
     return LaunchDescription([
-        DeclareLaunchArgument('params_file', default_value=default_params,
+        DeclareLaunchArgument('params_file',
+                              default_value=os.path.join(share, 'config', 'ros_params.yaml'),
                               description='ROS parameters of all nodes'),
         DeclareLaunchArgument('scenario', default_value='high_dynamic',
                               description='shipped scenario name or scenario YAML path'),
-        Node(package='coni_tracker', executable='imu_preprocessor_node',
-             name='imu_preprocessor', parameters=[params, sim_time], output='screen'),
-        Node(package='coni_tracker', executable='ukf_node', name='ukf',
-             parameters=[params, sim_time], output='screen'),
-        Node(package='coni_tracker', executable='mpc_node', name='mpc',
-             parameters=[params, {'use_sim_time': True, 'lockstep': True}], output='screen'),
+        DeclareLaunchArgument('mode', default_value='lockstep',
+                              choices=['lockstep', 'realtime'], description='simulator mode'),
+        DeclareLaunchArgument('composed', default_value='true', choices=['true', 'false'],
+                              description='one process for the three onboard nodes'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of the nodes and their topics'),
+        IncludeLaunchDescription(
+            PythonLaunchDescriptionSource(os.path.join(share, 'launch', 'onboard.launch.py')),
+            launch_arguments={'params_file': params, 'settings_file': settings,
+                              'composed': LaunchConfiguration('composed'),
+                              'namespace': LaunchConfiguration('namespace')}.items()),
         Node(package='coni_tracker', executable='sim_node', name='sim',
-             parameters=[params, {'scenario': LaunchConfiguration('scenario'),
-                                  'mode': 'lockstep'}], output='screen'),
+             namespace=LaunchConfiguration('namespace'),
+             parameters=[params, settings, {'scenario': LaunchConfiguration('scenario')}],
+             output='screen'),
     ])

@@ -21,6 +21,9 @@ body is FLU in the simulator and FRD on the wire:
 SET_ATTITUDE_TARGET (type_mask ATTITUDE_IGNORE, body rates FRD, normalized thrust) becomes a
 `Setpoint`: rates back to FLU, thrust T = g * throttle / hover_throttle (`ThrustModel` with the
 simulated vehicle's own hover throttle, which may differ from the companion's assumption).
+With the body rates ignored instead (type_mask BODY_RATES_IGNORE, a unit quaternion q_NED_FRD)
+it is an attitude target, flown as PX4's attitude controller does (`attitude_rates`: thrust
+direction first, yaw weighted by MC_YAW_WEIGHT, P gains MC_ROLL_P, MC_PITCH_P, MC_YAW_P).
 
 Telemetry streams as PX4's onboard link does (`PX4_STREAMS`, its defaults; measured on PX4 SITL,
 docs/px4_endpoint.md): ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ODOMETRY (pose,
@@ -40,9 +43,13 @@ import numpy as np
 from coni_tracker.frames import (
     G_W,
     attitude_flu_enu_to_frd_ned,
+    attitude_frd_ned_to_flu_enu,
+    cross,
     enu_to_ned,
     flu_to_frd,
+    quat_multiply,
     quat_to_rot,
+    rot_to_quat,
     rot_to_rpy,
     vee,
     yaw_of,
@@ -93,6 +100,46 @@ NAN_COVARIANCE = [float('nan')] * 21
 MAX_MESSAGES_PER_POLL = 10000
 """A flood cannot keep `poll` from returning."""
 PARAMS = ('MPC_THR_HOVER',)
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    """PX4's multicopter attitude controller (defaults of PX4's parameters)."""
+    k_roll: float = 6.5                   # MC_ROLL_P [1/s]
+    k_pitch: float = 6.5                  # MC_PITCH_P
+    k_yaw: float = 2.8                    # MC_YAW_P
+    yaw_weight: float = 0.4               # MC_YAW_WEIGHT
+    rate_max_rp: float = math.radians(220.0)    # MC_ROLLRATE_MAX, MC_PITCHRATE_MAX [rad/s]
+    rate_max_yaw: float = math.radians(200.0)   # MC_YAWRATE_MAX
+
+
+def _conj(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def attitude_rates(R_W_A: np.ndarray, R_W_Ad: np.ndarray,
+                   gains: AttitudeGains = AttitudeGains()) -> np.ndarray:
+    """Body rates (FLU) towards attitude R_W_Ad from R_W_A, as PX4's attitude controller
+    computes them: the reduced target q_red turns the thrust axis onto the target's by the
+    shortest rotation; the yaw about it is blended in with weight yaw_weight; the rates are
+    the P gains times twice the vector part of the error quaternion q^-1 q_d (w >= 0)."""
+    q, q_d = rot_to_quat(R_W_A), rot_to_quat(R_W_Ad)
+    e_z, e_z_d = R_W_A[:, 2], R_W_Ad[:, 2]
+    axis, c = cross(e_z, e_z_d), float(e_z @ e_z_d)
+    if c > -1.0 + 1e-6:                      # the thrust axes are not opposite
+        q_turn = np.array([1.0 + c, *axis])
+        q_red = quat_multiply(q_turn / np.linalg.norm(q_turn), q)
+        q_mix = quat_multiply(_conj(q_red), q_d)
+        q_mix = q_mix if q_mix[0] >= 0.0 else -q_mix
+        w, z = min(max(q_mix[0], -1.0), 1.0), min(max(q_mix[3], -1.0), 1.0)
+        a = gains.yaw_weight
+        q_d = quat_multiply(q_red, np.array([math.cos(a * math.acos(w)), 0.0, 0.0,
+                                             math.sin(a * math.asin(z))]))
+    q_e = quat_multiply(_conj(q), q_d)
+    q_e = q_e if q_e[0] >= 0.0 else -q_e
+    rates = 2.0 * q_e[1:] * np.array([gains.k_roll, gains.k_pitch, gains.k_yaw])
+    lim = np.array([gains.rate_max_rp, gains.rate_max_rp, gains.rate_max_yaw])
+    return np.minimum(np.maximum(rates, -lim), lim)
 
 
 @dataclass(frozen=True)
@@ -156,6 +203,9 @@ class Px4Endpoint:
         self.landed = not self.armed
         self.setpoint: Setpoint | None = None
         self.setpoint_stamp: float | None = None
+        self.attitude_target: np.ndarray | None = None
+        """R_W_Ad of the last setpoint when it was an attitude target, else None."""
+        self.attitude_gains = AttitudeGains()
         self.peer: tuple[int, int] | None = None
         """(system, component) of the last HEARTBEAT from another component (the companion)."""
         self.counters = dict.fromkeys(
@@ -262,7 +312,10 @@ class Px4Endpoint:
         mask = int(msg.type_mask)
         values = [*msg.q, msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate,
                   msg.thrust, *getattr(msg, 'thrust_body', ())]
-        ok = (mask & ATTITUDE_IGNORE and not mask & (RATE_BITS | THRUST_BITS)
+        rates_mode = mask & ATTITUDE_IGNORE and not mask & RATE_BITS
+        attitude_mode = (not mask & ATTITUDE_IGNORE and mask & RATE_BITS == RATE_BITS
+                         and abs(math.fsum(c * c for c in msg.q) - 1.0) < 1e-3)
+        ok = ((rates_mode or attitude_mode) and not mask & THRUST_BITS
               and all(math.isfinite(v) for v in values) and 0.0 <= msg.thrust <= 1.0)
         if not ok:
             self.counters['setpoints rejected'] += 1
@@ -272,7 +325,13 @@ class Px4Endpoint:
             self._stream_start = now
         self._last_valid = now
         stamp = msg.time_boot_ms * 1e-3
-        rates_A = np.array([msg.body_roll_rate, -msg.body_pitch_rate, -msg.body_yaw_rate])
+        if rates_mode:
+            rates_A = np.array([msg.body_roll_rate, -msg.body_pitch_rate, -msg.body_yaw_rate])
+            self.attitude_target = None
+        else:
+            rates_A = np.zeros(3)
+            self.attitude_target = quat_to_rot(attitude_frd_ned_to_flu_enu(
+                np.asarray(msg.q, dtype=float)))
         self.setpoint = Setpoint(t=stamp, thrust=self.thrust_model.thrust(msg.thrust),
                                  rates_A=rates_A)
         self.setpoint_stamp = stamp
@@ -394,7 +453,9 @@ class Px4Endpoint:
         if not self.armed:
             return Setpoint(now, 0.0, np.zeros(3))
         if self.mode == 'OFFBOARD' and self.setpoint is not None:
-            return Setpoint(now, self.setpoint.thrust, self.setpoint.rates_A.copy())
+            rates = (self.setpoint.rates_A.copy() if self.attitude_target is None else
+                     attitude_rates(uav.R_W_A, self.attitude_target, self.attitude_gains))
+            return Setpoint(now, self.setpoint.thrust, rates)
         return self.hold(now, uav, descend=self.mode == 'AUTO.LAND')
 
     def hold(self, now: float, uav, descend: bool = False) -> Setpoint:

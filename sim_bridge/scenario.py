@@ -9,16 +9,16 @@ actuator model and the reference of eq. (1.12). Unknown keys and out-of-range va
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from coni_tracker.params import ConfigError, load, load_yaml, param, replace, section
+from coni_tracker.paths import scenario_dir
 
 V3 = tuple[float, float, float]
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / 'config' / 'scenarios'
-"""The shipped scenarios in the source tree."""
+SCENARIO_DIR = scenario_dir()
+"""The shipped scenarios (the source tree's, else the installed package's)."""
 
 
 @dataclass(frozen=True)
@@ -143,12 +143,8 @@ def _resolve(path_or_name) -> Path:
     path = Path(path_or_name)
     if path.exists() or path.suffix or len(path.parts) > 1:
         return path
-    for folder in (SCENARIO_DIR, Path(sys.prefix) / 'share' / 'coni_tracker' / 'config'
-                   / 'scenarios'):
-        candidate = folder / f'{path_or_name}.yaml'
-        if candidate.exists():
-            return candidate
-    return path
+    candidate = scenario_dir() / f'{path_or_name}.yaml'
+    return candidate if candidate.exists() else path
 
 
 def load_scenario(path, overrides: dict | None = None) -> Scenario:

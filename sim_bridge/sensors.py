@@ -21,9 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from coni_tracker.frames import cross, rpy_to_rot
+from coni_tracker.frames import cross, quat_multiply, rotvec_to_quat, rpy_to_rot
 from coni_tracker.types import ImuSample, RelativeState
-from sim_bridge.fastmath import quat_mul, rotvec_to_quat
 
 STREAMS = ('gyro', 'accel', 'position', 'velocity', 'attitude')
 
@@ -99,7 +98,7 @@ class RelativeSensor:
         p = np.asarray(p_G_A, dtype=float) + self.sigma_p * self._rng_p.standard_normal(3)
         v = np.asarray(v_G_A, dtype=float) + self.sigma_v * self._rng_v.standard_normal(3)
         dq = rotvec_to_quat(self.sigma_theta * self._rng_theta.standard_normal(3))
-        q = quat_mul(q_G_A, dq)
+        q = quat_multiply(q_G_A, dq)
         q = q / np.linalg.norm(q)
         return RelativeState(t=float(t), p_G_A=p, v_G_A=v, q_G_A=-q if q[0] < 0.0 else q)
 

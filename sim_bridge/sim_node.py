@@ -67,15 +67,7 @@ from std_msgs.msg import String
 
 from coni_tracker.frames import rot_to_quat
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.base import (
-    OK,
-    WARN,
-    DiagnosedNode,
-    StartupError,
-    declare,
-    run,
-    subscribed,
-)
+from coni_tracker.nodes.base import DiagnosedNode
 from coni_tracker.nodes.conversions import (
     finite,
     imu_sample_to_msg,
@@ -86,18 +78,20 @@ from coni_tracker.nodes.conversions import (
     world_from_odom,
     world_odom,
 )
+from coni_tracker.nodes.diagnostics import OK, WARN
+from coni_tracker.nodes.links import subscribed
+from coni_tracker.nodes.params import StartupError, declare_config
+from coni_tracker.nodes.process import run
 from coni_tracker.params import ConfigError, to_dict
 from coni_tracker.types import ImuSample, RelativeState
 from sim_bridge.scenario import load_scenario
 from sim_bridge.sensors import RelativeSensor, noise_streams, relative_from_world
+from sim_bridge.sim_config import SimNodeConfig
 from sim_bridge.simulator import Simulator
 
 # sim_bridge.px4_endpoint (pymavlink) is imported in mavlink mode only
 
 _EPS = 1e-9
-MODES = ('lockstep', 'realtime')
-UAV_LINKS = ('ros', 'mavlink', 'external')
-LOSS_ACTIONS = ('hold', 'land')
 MAVLINK_POLL = 0.002
 """Wall-clock period [s] of the MAVLink endpoint's poll timer."""
 STAMP_TOLERANCE = 0.5e-3
@@ -114,94 +108,26 @@ class SimNode(DiagnosedNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        name = declare(self, 'scenario', 'high_dynamic',
-                       'scenario YAML path or the name of a shipped one', read_only=True)
-        duration = declare(self, 'duration', 0.0, 'simulated time (0: the scenario\'s)',
-                           lo=0.0, hi=3600.0, unit='s', read_only=True)
-        seed = declare(self, 'seed', -1, 'noise seed (-1: the scenario\'s)',
-                       lo=-1, hi=2 ** 31 - 1, read_only=True)
-        noise = declare(self, 'noise_scale', -1.0, 'noise scale (-1: the scenario\'s)',
-                        lo=-1.0, hi=100.0, read_only=True)
-        self.mode = declare(self, 'mode', 'lockstep', 'lockstep or realtime', choices=MODES,
-                            read_only=True)
-        self.period = declare(self, 'period', 0.01, 'the control period: lockstep step '
-                              '(simulated time per setpoint) and /clock period', lo=0.001,
-                              hi=0.1, unit='s', read_only=True)
-        self.rt_step = declare(self, 'realtime_step', 0.005, 'realtime: simulation step',
-                               lo=0.001, hi=0.1, unit='s', read_only=True)
-        self.rt_factor = declare(self, 'realtime_factor', 1.0,
-                                 'realtime: simulated seconds per wall second',
-                                 lo=0.01, hi=100.0, read_only=True)
-        self.truth_rate = declare(self, 'truth_rate', 100.0, 'rate of the truth topics',
-                                  lo=1.0, hi=1000.0, unit='Hz', read_only=True)
-        self.start_delay = declare(self, 'start_delay', 1.0, 'wall time between the graph '
-                                   'being ready and the start', lo=0.0, hi=60.0, unit='s',
-                                   read_only=True)
-        self.wait_subs = declare(self, 'wait_for_subscribers', 1,
-                                 'subscribers to wait for on the IMU and relative-state topics '
-                                 '(0: start at once)', lo=0, hi=100, read_only=True)
-        self.lockstep_timeout = declare(self, 'lockstep_timeout', 2.0,
-                                        'lockstep: wall time to wait for a setpoint before '
-                                        'holding the previous one', lo=0.01, hi=600.0, unit='s')
-        self.exit_at_end = declare(self, 'exit_at_end', True,
-                                   'exit the process when the scenario ends', read_only=True)
-        self.linger = declare(self, 'linger', 0.5, 'wall time between the end and the exit '
-                              '(lets subscribers receive the last messages)', lo=0.0, hi=60.0,
-                              unit='s', read_only=True)
-        self.uav_link = declare(self, 'uav_link', 'ros', 'how setpoints reach the simulated UAV: '
-                                'ros (/uav/cmd/rate_thrust), mavlink (a PX4-like endpoint) or '
-                                'external (UGV only; the UAV from /uav/mavlink/odom)',
-                                choices=UAV_LINKS, read_only=True)
-        if self.uav_link == 'external' and (self.mode != 'realtime' or self.rt_factor != 1.0):
-            raise StartupError('parameter uav_link: external takes the UAV from '
-                               '/uav/mavlink/odom as it flies and cannot be lockstepped or '
-                               'slowed; set mode:=realtime and realtime_factor:=1.0')
-        mav = {
-            'url': declare(self, 'mavlink_url', 'udpout:127.0.0.1:14540',
-                           'mavlink: the endpoint\'s connection (PX4 SITL sends to the '
-                           'companion\'s udpin port 14540)', read_only=True),
-            'hover': declare(self, 'mavlink_hover_throttle', 0.5,
-                             'mavlink: normalized thrust that hovers the simulated UAV (its '
-                             'MPC_THR_HOVER)', lo=0.05, hi=0.95, read_only=True),
-            'key': declare(self, 'mavlink_signing_key_file', '',
-                           'mavlink: MAVLink 2 signing key file (empty: no signing)',
-                           read_only=True),
-            'loss': declare(self, 'offboard_loss_timeout', 0.5,
-                            'mavlink: offboard loss after this long without a setpoint '
-                            '(COM_OF_LOSS_T)', lo=0.05, hi=60.0, unit='s', read_only=True),
-            'action': declare(self, 'loss_action', 'hold', 'mavlink: on offboard loss, hold '
-                              '(AUTO.LOITER) or land (AUTO.LAND)', choices=LOSS_ACTIONS,
-                              read_only=True),
-        }
-        self.frames = {k: declare(self, f'{k}_frame', v, f'frame id of the {k}', read_only=True)
-                       for k, v in (('world', interface.WORLD_FRAME),
-                                    ('ugv', interface.UGV_FRAME),
-                                    ('imu', interface.UGV_IMU_FRAME),
-                                    ('uav', interface.UAV_FRAME))}
+        self.cfg = c = declare_config(self, SimNodeConfig, settable=('lockstep_timeout',))
+        self.lockstep_timeout = c.lockstep_timeout
+        self.frames = {k: getattr(c, f'{k}_frame') for k in ('world', 'ugv', 'imu', 'uav')}
         self.add_post_set_parameters_callback(self._on_params)
         if self.get_parameter('use_sim_time').value:
             raise StartupError('parameter use_sim_time: the simulator publishes /clock and '
                                'must run on wall time')
-        overrides = {}
-        if duration > 0.0:
-            overrides['duration'] = duration
-        if seed >= 0:
-            overrides['seed'] = seed
-        if noise >= 0.0:
-            overrides['noise.scale'] = noise
         try:
-            self.scenario = load_scenario(name, overrides)
+            self.scenario = load_scenario(c.scenario, c.scenario_overrides())
         except ConfigError as exc:
             raise StartupError(f'parameter scenario: {exc}') from None
-        self.sim = Simulator(self.scenario, fly_uav=self.uav_link != 'external')
-        self.endpoint = self._make_endpoint(mav) if self.uav_link == 'mavlink' else None
+        self.sim = Simulator(self.scenario, fly_uav=c.uav_link != 'external')
+        self.endpoint = self._make_endpoint() if c.uav_link == 'mavlink' else None
         self.uav_external = None   # external: (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A)
         self.uav_odoms = 0
         self._uav_odom_wall = 0.0
         n = self.scenario.noise
         self._imu_var = ((n.scale * n.gyro) ** 2, (n.scale * n.accel) ** 2)
         self._rel_sigma = (n.scale * n.position, n.scale * n.velocity, n.scale * n.attitude)
-        if self.uav_link == 'external':   # own noise streams: the simulator's stay untouched
+        if self.cfg.uav_link == 'external':   # own noise streams: the simulator's stay untouched
             rng = noise_streams(self.scenario.seed)
             self._ext_sensor = RelativeSensor(*self._rel_sigma, rng['position'],
                                               rng['velocity'], rng['attitude'])
@@ -220,9 +146,9 @@ class SimNode(DiagnosedNode):
         self._end_wall: float | None = None
         self._period_wall: list[float] = []
 
-        self.pub_imu = self.create_publisher(Imu, interface.UGV_IMU, interface.SENSOR_QOS)
+        self.pub_imu = self.create_publisher(Imu, interface.UGV_IMU, interface.SENSOR_PUB_QOS)
         self.pub_rel = self.create_publisher(Odometry, interface.RELATIVE_ODOM,
-                                             interface.SENSOR_QOS)
+                                             interface.SENSOR_PUB_QOS)
         self.pub_ugv = self.create_publisher(Odometry, interface.SIM_UGV_ODOM,
                                              interface.COMMAND_QOS)
         self.pub_uav = self.create_publisher(Odometry, interface.SIM_UAV_ODOM,
@@ -233,16 +159,14 @@ class SimNode(DiagnosedNode):
         self.pub_scenario = self.create_publisher(String, interface.SIM_SCENARIO,
                                                   interface.LATCHED_QOS)
         self.sub_setpoint = self.sub_uav_odom = None
-        if self.uav_link == 'ros':
-            self.sub_setpoint = self.create_subscription(
-                TwistStamped, interface.SETPOINT, self._on_setpoint, interface.COMMAND_QOS,
-                fast=True)
-        elif self.uav_link == 'external':
-            self.sub_uav_odom = self.create_subscription(
-                Odometry, interface.MAVLINK_ODOM, self._on_uav_odom, interface.SENSOR_QOS,
-                fast=True)
-            self.create_subscription(Odometry, interface.MAVLINK_TRUTH, self._on_uav_truth,
-                                     interface.SENSOR_QOS, fast=True)
+        if self.cfg.uav_link == 'ros':
+            self.sub_setpoint = self.create_decoded_subscription(
+                TwistStamped, interface.SETPOINT, self._on_setpoint, interface.COMMAND_QOS)
+        elif self.cfg.uav_link == 'external':
+            self.sub_uav_odom = self.create_decoded_subscription(
+                Odometry, interface.MAVLINK_ODOM, self._on_uav_odom, interface.SENSOR_SUB_QOS)
+            self.create_decoded_subscription(Odometry, interface.MAVLINK_TRUTH, self._on_uav_truth,
+                                             interface.SENSOR_SUB_QOS)
         self.uav_source = interface.MAVLINK_ODOM
         self.pub_scenario.publish(String(data=yaml.safe_dump(to_dict(self.scenario),
                                                              sort_keys=False)))
@@ -252,23 +176,25 @@ class SimNode(DiagnosedNode):
         if self.endpoint is not None:
             self._mavlink_timer = self.create_timer(MAVLINK_POLL, self._on_mavlink,
                                                     clock=self._steady)
-        link = f', MAVLink endpoint at {mav["url"]}' if self.endpoint is not None else ''
+        link = f', MAVLink endpoint at {c.mavlink_url}' if self.endpoint is not None else ''
         self.get_logger().info(f'scenario {self.scenario.name}: {self.scenario.duration:g} s, '
-                               f'{self.mode} mode{link}')
+                               f'{self.cfg.mode} mode{link}')
 
-    def _make_endpoint(self, mav: dict):
+    def _make_endpoint(self):
         from sim_bridge.px4_endpoint import Px4Endpoint
+        c = self.cfg
         key = None
-        if mav['key']:
+        if c.mavlink_signing_key_file:
             from coni_tracker.px4.mav import load_signing_key
             try:
-                key = load_signing_key(mav['key'])
+                key = load_signing_key(c.mavlink_signing_key_file)
             except ValueError as exc:
                 raise StartupError(f'parameter mavlink_signing_key_file: {exc}') from None
         try:
-            return Px4Endpoint(mav['url'], signing_key=key, hover_throttle=mav['hover'],
-                               offboard_loss_timeout=mav['loss'],
-                               loss_action=mav['action'], start_armed=True,
+            return Px4Endpoint(c.mavlink_url, signing_key=key,
+                               hover_throttle=c.mavlink_hover_throttle,
+                               offboard_loss_timeout=c.offboard_loss_timeout,
+                               loss_action=c.loss_action, start_armed=True,
                                start_mode='AUTO.LOITER')
         except ValueError as exc:
             raise StartupError(f'parameter mavlink_url: {exc}') from None
@@ -286,16 +212,16 @@ class SimNode(DiagnosedNode):
 
     # -- start, watchdog, end --------------------------------------------------------------
     def _graph_ready(self) -> bool:
-        if self.wait_subs == 0:
+        if self.cfg.wait_for_subscribers == 0:
             return True
         if self.endpoint is not None:
             commander = self.endpoint.counters['peer heartbeats'] > 0
-        elif self.uav_link == 'external':
+        elif self.cfg.uav_link == 'external':
             commander = self.uav_external is not None
         else:
             commander = self.sub_setpoint.get_publisher_count() >= 1
-        return (self.pub_imu.get_subscription_count() >= self.wait_subs
-                and self.pub_rel.get_subscription_count() >= self.wait_subs
+        return (self.pub_imu.get_subscription_count() >= self.cfg.wait_for_subscribers
+                and self.pub_rel.get_subscription_count() >= self.cfg.wait_for_subscribers
                 and commander)
 
     def _on_control(self) -> None:
@@ -306,9 +232,9 @@ class SimNode(DiagnosedNode):
                 return
             if self._ready_since is None:
                 self._ready_since = now
-            if now - self._ready_since >= self.start_delay:
+            if now - self._ready_since >= self.cfg.start_delay:
                 self._start()
-        elif self.state == 'running' and self.mode == 'lockstep':
+        elif self.state == 'running' and self.cfg.mode == 'lockstep':
             if self._awaiting is not None and now - self._await_wall > self.lockstep_timeout:
                 self.lockstep_timeouts += 1
                 self.get_logger().warning(
@@ -316,20 +242,20 @@ class SimNode(DiagnosedNode):
                     f'{self.lockstep_timeout:g} s: holding the previous one',
                     throttle_duration_sec=5.0)
                 self._lockstep_advance()
-        elif self.state == 'done' and self.exit_at_end and not self.finished.done():
-            if now - self._end_wall >= self.linger:
+        elif self.state == 'done' and self.cfg.exit_at_end and not self.finished.done():
+            if now - self._end_wall >= self.cfg.linger:
                 self.finished.set_result(True)
 
     def _start(self) -> None:
         self.state = 'running'
         self._wall0 = self._start_wall = time.monotonic()
-        if self.uav_link == 'external':
+        if self.cfg.uav_link == 'external':
             self._origin = self.get_clock().now().nanoseconds * 1e-9
         self._publish(self.sim.advance(None, 0.0))
-        if self.mode == 'lockstep':
+        if self.cfg.mode == 'lockstep':
             self._await(self.sim.t)
         else:
-            self._rt_timer = self.create_timer(self.rt_step, self._on_realtime,
+            self._rt_timer = self.create_timer(self.cfg.realtime_step, self._on_realtime,
                                                clock=self._steady)
         self.get_logger().info('simulation started')
 
@@ -366,7 +292,7 @@ class SimNode(DiagnosedNode):
             return
         self.setpoints += 1
         self.command = sp
-        if (self.mode == 'lockstep' and self._awaiting is not None
+        if (self.cfg.mode == 'lockstep' and self._awaiting is not None
                 and sp.t >= self._awaiting - 1e-6):
             self._lockstep_advance()
 
@@ -375,7 +301,7 @@ class SimNode(DiagnosedNode):
         if self.endpoint is None:
             return
         for sp in self.endpoint.poll(self.sim.t, wall=time.monotonic()):
-            if (self.state == 'running' and self.mode == 'lockstep'
+            if (self.state == 'running' and self.cfg.mode == 'lockstep'
                     and self._awaiting is not None
                     and sp.t >= self._awaiting - STAMP_TOLERANCE):
                 self._lockstep_advance()
@@ -437,7 +363,7 @@ class SimNode(DiagnosedNode):
     def _lockstep_advance(self) -> None:
         self._period_wall.append(time.monotonic() - self._await_wall)
         self._awaiting = None
-        step = min(self.period, self.scenario.duration - self.sim.t)
+        step = min(self.cfg.period, self.scenario.duration - self.sim.t)
         self._publish(self.sim.advance(self._uav_command(), step))
         if self.sim.t >= self.scenario.duration - _EPS:
             self._finish()
@@ -447,13 +373,13 @@ class SimNode(DiagnosedNode):
     def _on_realtime(self) -> None:
         if self.state != 'running':
             return
-        if self.uav_link == 'external':     # stamps are system time: keep to that clock
+        if self.cfg.uav_link == 'external':     # stamps are system time: keep to that clock
             target = self.get_clock().now().nanoseconds * 1e-9 - self._origin
         else:
-            target = (time.monotonic() - self._wall0) * self.rt_factor
+            target = (time.monotonic() - self._wall0) * self.cfg.realtime_factor
         n = 0
-        while self.sim.t + self.rt_step <= target + _EPS and n < MAX_CATCH_UP:
-            step = min(self.rt_step, self.scenario.duration - self.sim.t)
+        while self.sim.t + self.cfg.realtime_step <= target + _EPS and n < MAX_CATCH_UP:
+            step = min(self.cfg.realtime_step, self.scenario.duration - self.sim.t)
             self._publish_clock(self.sim.t + step)   # the wall clock is there already
             self._publish(self.sim.advance(self._uav_command(), step))
             n += 1
@@ -462,16 +388,17 @@ class SimNode(DiagnosedNode):
                 return
         if n > 1:
             self.behind += n - 1
-        if self.sim.t + self.rt_step <= target + _EPS and self.uav_link != 'external':
-            lost = (target - self.sim.t) / self.rt_factor            # too far behind: slip
+        c = self.cfg
+        if self.sim.t + c.realtime_step <= target + _EPS and c.uav_link != 'external':
+            lost = (target - self.sim.t) / c.realtime_factor         # too far behind: slip
             self._wall0 += lost
             self.slip += lost
 
     def _publish_clock(self, t: float) -> None:
         """/clock at t if t is on or past the next control period (once per period)."""
-        if t + _EPS >= self._next_clock * self.period:
+        if t + _EPS >= self._next_clock * self.cfg.period:
             self.pub_clock.publish(Clock(clock=sec_to_stamp(t + self._origin)))
-            self._next_clock = math.floor(t / self.period + 1e-6) + 1
+            self._next_clock = math.floor(t / self.cfg.period + 1e-6) + 1
 
     def _publish(self, msgs) -> None:
         """/clock (unless published already), then the sensor messages (in time order) and
@@ -487,11 +414,11 @@ class SimNode(DiagnosedNode):
                     m = ImuSample(m.t + self._origin, m.gyro, m.accel)
                 self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
                 continue
-            if self.uav_link != 'external':       # external: one per odometry message
+            if self.cfg.uav_link != 'external':       # external: one per odometry message
                 self.pub_rel.publish(relative_state_to_odom(m, ugv, uav, *self._rel_sigma))
-        if t + _EPS >= self._next_truth / self.truth_rate and self._truth_wanted():
+        if t + _EPS >= self._next_truth / self.cfg.truth_rate and self._truth_wanted():
             self._publish_truth()
-            self._next_truth = math.floor(t * self.truth_rate + 1e-6) + 1
+            self._next_truth = math.floor(t * self.cfg.truth_rate + 1e-6) + 1
         if self.endpoint is not None and self.endpoint.telemetry_due(t):
             self.endpoint.send_telemetry(t, self.sim.uav.truth())
 
@@ -501,7 +428,7 @@ class SimNode(DiagnosedNode):
     def _publish_truth(self) -> None:
         world = self.frames['world']
         t = self.sim.t + self._origin
-        if self.uav_link != 'external':
+        if self.cfg.uav_link != 'external':
             tr = self.sim.truth()
             g, a = tr.ugv, tr.uav
             self.pub_uav.publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
@@ -527,8 +454,8 @@ class SimNode(DiagnosedNode):
         self._period_wall = []
         setpoints, rejected = self._setpoint_counts()
         values = {
-            'uav link': self.uav_link,
-            'mode': self.mode, 'state': self.state, 'scenario': self.scenario.name,
+            'uav link': self.cfg.uav_link,
+            'mode': self.cfg.mode, 'state': self.state, 'scenario': self.scenario.name,
             'sim time [s]': self.sim.t, 'duration [s]': self.scenario.duration,
             'realtime factor': self.sim.t / wall if wall > 0 else 0.0,
             'setpoints received': setpoints, 'setpoints rejected': rejected,
@@ -541,7 +468,7 @@ class SimNode(DiagnosedNode):
         }
         failsafes = 0
         stale = False
-        if self.uav_link == 'external':
+        if self.cfg.uav_link == 'external':
             age = time.monotonic() - self._uav_odom_wall if self.uav_odoms else float('inf')
             values.update({'uav odometry received': self.uav_odoms,
                            'uav odometry age [s]': age, 'uav source': self.uav_source})
@@ -551,7 +478,7 @@ class SimNode(DiagnosedNode):
             failsafes = self.endpoint.counters['failsafes']
         if self.state == 'waiting':
             waiting = {'ros': 'subscribers', 'mavlink': 'subscribers and a HEARTBEAT',
-                       'external': 'subscribers and UAV odometry'}[self.uav_link]
+                       'external': 'subscribers and UAV odometry'}[self.cfg.uav_link]
             return WARN, f'waiting for {waiting}', values
         if rejected or self.lockstep_timeouts:
             return WARN, 'setpoints missing or rejected', values

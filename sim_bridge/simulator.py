@@ -25,9 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coni_tracker.frames import G_W, cross, quat_to_rot, rot_to_quat
+from coni_tracker.frames import G_W, cross, quat_conjugate, quat_multiply, quat_to_rot, rot_to_quat
 from coni_tracker.types import ImuSample, RelativeState, Setpoint
-from sim_bridge.fastmath import quat_conj, quat_mul
 from sim_bridge.scenario import Scenario
 from sim_bridge.sensors import ImuSensor, RelativeSensor, noise_streams, relative_from_world
 from sim_bridge.uav import UavModel, UavTruth
@@ -208,7 +207,7 @@ class Simulator:
         p_W_A, v_W_A, q_W_A = self.uav.pose()
         p, v, R_G_A = relative_from_world(self.ugv.position(t), ugv.v_W_G, ugv.R_W_G,
                                           ugv.omega_G, p_W_A, v_W_A, quat_to_rot(q_W_A))
-        q_G_A = quat_mul(quat_conj(ugv.q_W_G), q_W_A)
+        q_G_A = quat_multiply(quat_conjugate(ugv.q_W_G), q_W_A)
         if q_G_A[0] < 0.0:
             q_G_A = -q_G_A
         return p, v, q_G_A, R_G_A

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coni_tracker.dynamics import apparent_acceleration
+from coni_tracker.frames import rpy_to_quat, rpy_to_rot
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
 _QUAD_MAX_STEP = 0.02  # s, sub-interval of the composite Gauss-Legendre rule
@@ -42,28 +43,6 @@ class UgvTruth:
     a_app_G: np.ndarray
     rpy: np.ndarray
     speed: np.ndarray
-
-
-def rot_zyx(roll, pitch, yaw) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll), vectorised over array arguments -> (..., 3, 3)."""
-    cr, sr = np.cos(roll), np.sin(roll)
-    cp, sp = np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    return np.stack([
-        np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], axis=-1),
-        np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], axis=-1),
-        np.stack([-sp, cp * sr, cp * cr], axis=-1)], axis=-2)
-
-
-def quat_zyx(roll, pitch, yaw) -> np.ndarray:
-    """[w, x, y, z] of Rz(yaw) Ry(pitch) Rx(roll) (= qz (x) qy (x) qx), vectorised."""
-    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
-    cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
-    cy, sy = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
-    return np.stack([cr * cp * cy + sr * sp * sy,
-                     sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy], axis=-1)
 
 
 def euler_rates_to_body(rpy, rpy_dot, rpy_ddot):
@@ -152,9 +131,9 @@ class UgvTrajectory:
         heading_perp = np.stack([-s, c, z], axis=-1)
         v_W_G = v[..., None] * heading
         a_W_G = (vd[..., None] * heading + (v * psid)[..., None] * heading_perp)
-        R_W_G = rot_zyx(phi, th, psi)
+        R_W_G = rpy_to_rot(phi, th, psi)
         return UgvTruth(t=t, p_W_G=np.full((*t.shape, 3), np.nan), v_W_G=v_W_G, a_W_G=a_W_G,
-                        R_W_G=R_W_G, q_W_G=quat_zyx(phi, th, psi), omega_G=omega_G,
+                        R_W_G=R_W_G, q_W_G=rpy_to_quat(phi, th, psi), omega_G=omega_G,
                         alpha_G=alpha_G, a_app_G=apparent_acceleration(R_W_G, a_W_G),
                         rpy=rpy, speed=v)
 
@@ -212,4 +191,4 @@ class UgvTrajectory:
         return p.copy()
 
 
-__all__ = ['UgvTrajectory', 'UgvTruth', 'euler_rates_to_body', 'quat_zyx', 'rot_zyx']
+__all__ = ['UgvTrajectory', 'UgvTruth', 'euler_rates_to_body']

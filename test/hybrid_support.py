@@ -4,7 +4,8 @@ with the stand-in, test_px4_sitl.py with PX4 SITL).
 `fly(autopilot, url, out)` runs `coni-tracker-demo --mavlink URL` on px4_drive (take-off, the
 drive at 1x real time, landing) while `autopilot` (a running subprocess) flies; it returns the
 demo's metrics, the series, the bridge's last diagnostics and the demo's stderr.
-`check_flight` asserts the bounds of a good flight.
+`check_flight` asserts the bounds of a good flight. `start_autopilot` starts the autopilot
+process as the demo starts the flight's own: it stands for the autopilot's hardware.
 """
 from __future__ import annotations
 
@@ -22,11 +23,24 @@ SETTLED_MAX = 0.10       # [m] ... at no time above this
 RATE_LIMITED = 0.02      # fraction of the steps with a roll or pitch rate at its limit
 
 
-def fly(url: str, out: Path, timeout: float = 300.0) -> dict:
+def start_autopilot(cmd: list[str], **popen) -> subprocess.Popen:
+    """`cmd` in its own session at the flight's priority (demo.FLIGHT_NICE), where allowed."""
+    from coni_tracker.tools.demo import FLIGHT_NICE
+    from coni_tracker.tools.launcher import set_priority
+    proc = subprocess.Popen(cmd, start_new_session=True, **popen)
+    try:
+        set_priority(proc.pid, FLIGHT_NICE, own_session=True)
+    except PermissionError:            # not root: the normal priority
+        pass
+    return proc
+
+
+def fly(url: str, out: Path, timeout: float = 300.0, setpoint_mode: str = 'rates') -> dict:
     demo = subprocess.run(
         [sys.executable, '-m', 'coni_tracker.tools.demo', '--mavlink', url, '--scenario',
          SCENARIO, '--takeoff-time', str(TAKEOFF), '--out', str(out), '--quiet',
-         '--timeout', str(timeout)], capture_output=True, text=True, timeout=timeout + 60)
+         '--timeout', str(timeout), '--setpoint-mode', setpoint_mode], capture_output=True,
+        text=True, timeout=timeout + 60)
     assert demo.returncode == 0, demo.stderr[-3000:]
     metrics = json.loads(demo.stdout.strip().splitlines()[-1])
     series = dict(np.load(out / 'series.npz'))
@@ -59,10 +73,14 @@ def check_flight(run: dict, rate_max_rp: float = 3.8) -> dict:
                'ticks': m['steps'] / m['steps_expected'], 'warnings': m['warnings'],
                'static_gravity': m['mode_fraction']['static_gravity'],
                'watchdog_trips': int(run['bridge'].get('watchdog trips', -1))}
+    if run['bridge'].get('setpoint mode') == 'attitude':     # the MPC flew on targets
+        figures['attitude_targets'] = int(run['bridge']['sent as attitude targets'])
+        assert figures['attitude_targets'] >= 0.9 * m['mode_fraction']['mpc'] * m['steps']
     print(f'flight: {figures}')
     assert figures['ss_rmse'] <= SETTLED_RMSE, figures
     assert figures['settled_max'] <= SETTLED_MAX, figures
-    assert figures['rate_limited'] < RATE_LIMITED, figures
+    if 'attitude_targets' not in figures:       # on attitude targets the rates are not flown
+        assert figures['rate_limited'] < RATE_LIMITED, figures
     assert figures['watchdog_trips'] == 0, figures
     assert figures['static_gravity'] <= 0.01, figures   # the platform estimate in every step
     assert m['warnings'] == [], figures          # >= 99 % of the ticks, <= 1 % missed or late

@@ -40,3 +40,49 @@ class Autopilot:
 
     def close(self):
         self.conn.close()
+
+
+def frame(msg, system: int = 1, component: int = 1) -> bytes:
+    """One MAVLink 2 frame of `msg` (unsigned), as a sender with these ids packs it."""
+    return bytes(msg.pack(mavlink.MAVLink(None, srcSystem=system, srcComponent=component)))
+
+
+def heartbeat_frame(system: int = 1, kind: int = mavlink.MAV_TYPE_QUADROTOR,
+                    autopilot: int = mavlink.MAV_AUTOPILOT_PX4) -> bytes:
+    """A HEARTBEAT frame; by default an autopilot's."""
+    return frame(mavlink.MAVLink_heartbeat_message(
+        kind, autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LOITER,
+        mavlink.MAV_STATE_STANDBY, 3), system)
+
+
+LONG_HEADER = bytes([0xFD, 255, 0, 0, 0, 1, 1, 33, 0, 0])
+"""A MAVLink 2 header announcing a 255-byte payload, with nothing after it: a stream parser
+waits for the next 257 bytes (whatever datagrams they come in) to complete it."""
+
+
+class Sender:
+    """A plain UDP socket on a free loopback port that writes datagrams to `port` and counts
+    what it receives back."""
+
+    def __init__(self, port: int):
+        import socket
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(('127.0.0.1', 0))
+        self.sock.setblocking(False)
+        self.dest = ('127.0.0.1', port)
+
+    def send(self, data: bytes):
+        self.sock.sendto(data, self.dest)
+
+    def received(self) -> int:
+        """Datagrams received since the last call."""
+        n = 0
+        while True:
+            try:
+                self.sock.recv(65536)
+            except BlockingIOError:
+                return n
+            n += 1
+
+    def close(self):
+        self.sock.close()

@@ -1,10 +1,11 @@
 """Typed config: defaults equal the shipped YAML, unknown keys and bad values name the key."""
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
-from coni_tracker.config import ControllerConfig, load_controller_config
+from coni_tracker.config import ControllerConfig, VehicleConfig, load_controller_config
 from coni_tracker.params import ConfigError, load, replace, to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,3 +47,16 @@ def test_partial_section_keeps_other_defaults_and_replace_validates():
 def test_variants_are_switches(variant, flags):
     cfg = load(ControllerConfig, {'variant': variant})
     assert (cfg.use_ukf, cfg.adaptive_weights, cfg.compensation) == flags
+
+
+@pytest.mark.parametrize('thrust, rates, ok', [
+    (9.81, (0.0, 0.0, 0.0), True),
+    (2.0, (6.0, -6.0, 3.0), True),                    # on every limit
+    (1.99, (0.0, 0.0, 0.0), False), (20.01, (0.0, 0.0, 0.0), False),
+    (9.81, (6.01, 0.0, 0.0), False), (9.81, (0.0, -6.01, 0.0), False),
+    (9.81, (0.0, 0.0, 3.01), False),
+    (float('nan'), (0.0, 0.0, 0.0), False), (9.81, (0.0, float('inf'), 0.0), False),
+    (9.81, (0.0, 0.0), False), (9.81, np.zeros((3, 3)), False), (9.81, None, False),
+])
+def test_the_vehicle_admits_only_setpoints_within_its_limits(thrust, rates, ok):
+    assert VehicleConfig().admits(thrust, rates) is ok

@@ -1,16 +1,11 @@
-"""CgsMpcController: preparing the QP between steps (mpc.prepare_ahead) changes nothing but
-when the work is done, and flying on the previous step's omega and alpha costs nothing
-measurable in closed loop."""
+"""CgsMpcController: preparing the QP between steps (`prepare`) changes nothing but when the
+work is done."""
 import numpy as np
-import pytest
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.controller import CgsMpcController
 from coni_tracker.frames import E3, GRAVITY
-from coni_tracker.params import replace
 from coni_tracker.types import PlatformEstimate, RelativeState
-from sim_bridge.closed_loop import run_closed_loop
-from sim_bridge.scenario import load_scenario
 
 CFG = ControllerConfig()
 DT = CFG.mpc.dt
@@ -67,28 +62,14 @@ def test_preparing_between_steps_gives_the_same_setpoints():
 
 
 def test_the_prepared_step_only_solves():
-    """After `prepare()` the step does not build the QP again (it reuses the prepared one);
-    without prepare_ahead `prepare()` does nothing and the step builds it."""
-    for ahead, reused in ((True, True), (False, False)):
-        ctrl = CgsMpcController(replace(CFG, **{'mpc.prepare_ahead': ahead}), P_REF)
-        _fly(ctrl, 3, True)
-        prepared = ctrl._prepared
-        assert (prepared is not None) == reused
-        est, rs = _inputs(3)
-        ctrl.set_platform(est)
-        ctrl.set_relative_state(rs)
-        ctrl.step(3 * DT)
-        assert (ctrl.report.prepare_ms == prepared.qp.prepare_ms) if reused else True
-        assert ctrl.report.compute_ms > 0 and ctrl.report.mode == 'mpc'
-
-
-@pytest.mark.parametrize('name', ['case3_angular_accel', 'high_dynamic'])
-def test_preparing_ahead_costs_no_accuracy_in_closed_loop(name):
-    """The world-frame simulator, 8 s: prepare_ahead (omega, alpha and the weights of the
-    previous step; the Euler term corrected to first order with the newest alpha) tracks
-    within 1 % of preparing from the newest estimate."""
-    scenario = load_scenario(name, {'duration': 8.0})
-    rmse = {ahead: run_closed_loop(scenario, replace(CFG, **{'mpc.prepare_ahead': ahead}))
-            .metrics['rmse'] for ahead in (True, False)}
-    assert rmse[True] == pytest.approx(rmse[False], rel=0.01)
-    assert rmse[True] < 0.03
+    """After `prepare()` the step does not build the QP again: it reuses the prepared one."""
+    ctrl = CgsMpcController(CFG, P_REF)
+    _fly(ctrl, 3, True)
+    prepared = ctrl._prepared
+    assert prepared is not None
+    est, rs = _inputs(3)
+    ctrl.set_platform(est)
+    ctrl.set_relative_state(rs)
+    ctrl.step(3 * DT)
+    assert ctrl.report.prepare_ms == prepared.qp.prepare_ms
+    assert ctrl.report.compute_ms > 0 and ctrl.report.mode == 'mpc'

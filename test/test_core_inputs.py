@@ -34,12 +34,7 @@ def valid_state(t):
 
 
 def within_limits(sp) -> bool:
-    v = CFG.vehicle
-    rates = np.asarray(sp.rates_A, dtype=float)
-    return (math.isfinite(sp.thrust) and np.all(np.isfinite(rates))
-            and v.thrust_min - 1e-9 <= sp.thrust <= v.thrust_max + 1e-9
-            and np.all(np.abs(rates[:2]) <= v.rate_max_rp + 1e-9)
-            and abs(rates[2]) <= v.rate_max_yaw + 1e-9)
+    return CFG.vehicle.admits(sp.thrust, sp.rates_A)
 
 
 def run(duration, inject=None):

@@ -13,15 +13,16 @@ from sim_bridge.simulator import Simulator
 
 
 def _estimate(name, duration=10.0, lever_arm_in='preprocessor', on_ticks=True):
-    """Feed a scenario's UGV IMU through preprocessor + UKF (updates batched on the control
-    ticks, the default, or one per sample); the raw measurements with the truth at their
-    sample times, the estimates with the truth at the filter time after each update."""
+    """Feed a scenario's UGV IMU through preprocessor + UKF (as the UKF node builds it: on the
+    control ticks, or without ticks one update per sample); the raw measurements with the
+    truth at their sample times, the estimates with the truth at the filter time after each
+    update."""
     scenario = load_scenario(name, {'duration': duration})
     cfg = replace(controller_for(scenario, ControllerConfig()),
-                  **{'preprocess.lever_arm_in': lever_arm_in, 'ukf.update_on_ticks': on_ticks})
+                  **{'preprocess.lever_arm_in': lever_arm_in})
     sim = Simulator(scenario)
     pre = ImuPreprocessor(cfg.preprocess)
-    ukf = PlatformUkf.from_config(cfg.preprocess, cfg.ukf, tick=cfg.mpc.dt)
+    ukf = PlatformUkf.from_config(cfg.preprocess, cfg.ukf, tick=cfg.mpc.dt if on_ticks else None)
     raw, est = [], []
     for _ in range(int(duration / 0.01)):
         for m in sim.advance(None, 0.01):
@@ -63,11 +64,11 @@ def test_ukf_alpha_is_at_least_twice_as_good_as_the_filtered_derivative(name):
 
 @pytest.mark.parametrize('name', ['high_dynamic', 'case3_angular_accel'])
 @pytest.mark.parametrize('placement, on_ticks', [('preprocessor', True), ('preprocessor', False),
-                                                 ('ukf', False)])
+                                                 ('ukf', True)])
 def test_ukf_a_app_error_is_below_twice_the_accelerometer_noise(name, placement, on_ticks):
-    """The default (paper placement, one update per 100 Hz tick) and the per-sample filter.
-    The lever arm in h(x) with tick updates misses the bound on high_dynamic (0.251 m/s^2:
-    each UGV step straddles two batches and opens P_aa twice; see UkfConfig.update_on_ticks)."""
+    """The default (paper placement, one update per 100 Hz tick), the per-sample filter, and
+    the lever arm in h(x), for which `from_config` updates per sample whatever the ticks
+    (batched, it misses the bound on high_dynamic: see `PlatformUkf.from_config`)."""
     e = _estimate(name, lever_arm_in=placement, on_ticks=on_ticks)
     assert _rmse(e['a_app_ukf'], e['a_app_true_at_ukf']) < 2 * 0.12
 

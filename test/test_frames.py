@@ -90,3 +90,32 @@ def test_rotvec_to_rot_is_the_matrix_exponential():
               [0.0, 3.1, 0.0]):
         np.testing.assert_allclose(rotvec_to_rot(v), Rotation.from_rotvec(v).as_matrix(),
                                    atol=1e-12)
+
+
+def test_quaternion_product_conjugate_and_rotation_vector_match_scipy():
+    rng = np.random.default_rng(1)
+    qs = frames.rot_to_quat(Rotation.random(6, random_state=3).as_matrix())
+    a, b = qs[:3], qs[3:]
+    expect = frames.rot_to_quat(frames.quat_to_rot(a) @ frames.quat_to_rot(b))
+    for got in (frames.quat_multiply(a, b),                                  # broadcast
+                np.array([frames.quat_multiply(x, y) for x, y in zip(a, b, strict=True)])):
+        got = np.where(got[:, :1] < 0, -got, got)
+        np.testing.assert_allclose(got, expect, atol=1e-12)
+    np.testing.assert_allclose(frames.quat_multiply(a[0], frames.quat_conjugate(a[0])),
+                               [1, 0, 0, 0], atol=1e-15)
+    rv = rng.normal(size=(5, 3))
+    got = frames.rotvec_to_quat(rv)
+    got = np.where(got[:, :1] < 0, -got, got)
+    np.testing.assert_allclose(got, frames.rot_to_quat(Rotation.from_rotvec(rv).as_matrix()),
+                               atol=1e-12)
+    np.testing.assert_allclose(frames.rotvec_to_quat(np.zeros(3)), [1, 0, 0, 0])
+
+
+def test_zyx_rotation_and_quaternion_match_scipy_for_arrays_and_scalars():
+    rng = np.random.default_rng(2)
+    rpy = rng.uniform(-1.2, 1.2, size=(6, 3))
+    expect = Rotation.from_euler('ZYX', rpy[:, ::-1]).as_matrix()
+    np.testing.assert_allclose(frames.rpy_to_rot(*rpy.T), expect, atol=1e-14)
+    np.testing.assert_allclose(frames.rpy_to_rot(*rpy[0]), expect[0], atol=1e-14)
+    np.testing.assert_allclose(frames.quat_to_rot(frames.rpy_to_quat(*rpy.T)), expect,
+                               atol=1e-14)

@@ -14,7 +14,7 @@ pytest.importorskip('rclpy')
 import rclpy
 import ros_support
 from geometry_msgs.msg import TwistStamped
-from mavlink_support import OFFBOARD, Autopilot, free_port, mavlink
+from mavlink_support import OFFBOARD, Autopilot, Sender, free_port, mavlink
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -29,8 +29,8 @@ from coni_tracker.frames import (
     rpy_to_rot,
 )
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.base import StartupError
 from coni_tracker.nodes.mavlink_bridge_node import MavlinkBridgeNode
+from coni_tracker.nodes.params import StartupError
 from coni_tracker.params import to_dict
 from coni_tracker.px4.config import BridgeConfig
 
@@ -70,7 +70,7 @@ def test_setpoints_out_state_in(ctx):
     ex.add_node(io)
     got = {'odom': [], 'mode': [], 'armed': []}
     io.create_subscription(Odometry, interface.MAVLINK_ODOM, got['odom'].append,
-                           interface.SENSOR_QOS)
+                           interface.SENSOR_SUB_QOS)
     io.create_subscription(String, interface.MAVLINK_MODE, got['mode'].append,
                            interface.LATCHED_QOS)
     io.create_subscription(Bool, interface.MAVLINK_ARMED, got['armed'].append,
@@ -116,6 +116,14 @@ def test_setpoints_out_state_in(ctx):
         np.testing.assert_allclose([w.x, w.y, w.z], [0.3, 0.2, -0.1], atol=1e-6)
         assert ros_support.spin_until(ex, lambda: got['mode'] and got['armed'], 5.0)
         assert got['mode'][-1].data == 'OFFBOARD' and got['armed'][-1].data is True
+        # the link is locked onto the autopilot's address; another socket's datagrams count
+        other = Sender(port)
+        other.send(b'\xfd\xffjunk')
+        _, _, values = node.diagnostics()
+        assert values['autopilot address'] == f'127.0.0.1:{ap.conn.port.getsockname()[1]}'
+        assert ros_support.spin_until(ex, lambda: node.bridge.stats.foreign_address == 1, 5.0)
+        assert node.diagnostics()[2]['datagrams from other addresses'] == 1
+        other.close()
         # a command service sends the COMMAND_LONG
         assert arm.wait_for_service(timeout_sec=5.0)
         future = arm.call_async(Trigger.Request())

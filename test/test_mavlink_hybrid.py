@@ -7,7 +7,9 @@ the UGV is simulated, on the system clock), the onboard process (engagement: aut
 actuation delay estimated online) and mavlink_bridge_node (auto OFFBOARD and arm). It takes
 off, flies px4_drive (the UGV accelerating to 2 m/s, turning, braking), lands with NAV_LAND
 and waits for the disarm. The vehicle hovers at throttle 0.49; the bridge assumes 0.5 (its
-parameter). test_px4_sitl.py flies the same job against PX4 SITL itself (opt-in).
+parameter). On body rates; on attitude targets too (the stand-in closes the attitude loop as
+PX4 does) in the slow run (`pytest -m slow`). test_px4_sitl.py flies the same job against PX4
+SITL itself (opt-in).
 """
 import os
 import signal
@@ -20,23 +22,24 @@ pytest.importorskip('rclpy')
 pytest.importorskip('pymavlink')
 
 import ros_support
-from hybrid_support import check_flight, fly
+from hybrid_support import check_flight, fly, start_autopilot
 from mavlink_support import free_port
 
 ros_support.isolate()
 HOVER = 0.49
 
 
-@pytest.fixture(scope='module')
-def hybrid(tmp_path_factory):
+@pytest.fixture(scope='module',
+                params=['rates', pytest.param('attitude', marks=pytest.mark.slow)])
+def hybrid(request, tmp_path_factory):
     out = tmp_path_factory.mktemp('hybrid')
     port = free_port()
-    sitl = subprocess.Popen(
+    sitl = start_autopilot(
         [sys.executable, '-m', 'sim_bridge.sitl', '--url', f'udpout:127.0.0.1:{port}',
          '--hover-throttle', str(HOVER)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, env={**os.environ, 'PYTHONUNBUFFERED': '1'})
     try:
-        run = fly(f'udpin:127.0.0.1:{port}', out)
+        run = fly(f'udpin:127.0.0.1:{port}', out, setpoint_mode=request.param)
     finally:
         sitl.send_signal(signal.SIGINT)
         try:

@@ -183,11 +183,15 @@ def test_direct_solve_is_the_qp_optimum_and_osqp_takes_over_when_a_constraint_bi
     A large error saturates the tilt: the direct solution is refused and OSQP solves it."""
     model = platform_model(_tile([0.2, -0.1, 1.0]), _tile([0, 0, 0.5]),
                            [0.5, 0.2, GRAVITY], None, CFG.scheduling, True)
-    osqp_cfg = replace(CFG, **{'mpc.direct_solve': False, 'mpc.eps_abs': 1e-9,
-                               'mpc.eps_rel': 1e-9, 'mpc.max_iter': 100000})
+    osqp_cfg = replace(CFG, **{'mpc.eps_abs': 1e-9, 'mpc.eps_rel': 1e-9,
+                               'mpc.max_iter': 100000})
+
+    class OsqpEveryStep(LtvMpc):           # the reference: OSQP whatever the direct solve gives
+        def _direct(self, *args):
+            return None
     x0, p_ref = np.array([1.05, -0.03, 1.48, 0.1, 0.0, -0.05]), np.array([1.0, 0.0, 1.5])
     direct = LtvMpc(CFG.mpc, CFG.vehicle).solve(x0, p_ref, model, _weights())
-    exact = LtvMpc(osqp_cfg.mpc, osqp_cfg.vehicle).solve(x0, p_ref, model, _weights())
+    exact = OsqpEveryStep(osqp_cfg.mpc, osqp_cfg.vehicle).solve(x0, p_ref, model, _weights())
     assert direct.status == DIRECT and direct.iterations == 0
     assert exact.status != DIRECT and exact.iterations > 0
     np.testing.assert_allclose(direct.u0, exact.u0, atol=1e-5)

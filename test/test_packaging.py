@@ -18,7 +18,7 @@ NODES = ('imu_preprocessor_node', 'ukf_node', 'mpc_node', 'sim_node', 'mavlink_b
 TOOLS = ('coni-tracker-demo', 'coni-tracker-analyze', 'coni-tracker-launch', 'composed_node',
          'coni-tracker-thrust-cal')
 ROS_MODULES = ('coni_tracker.nodes', 'sim_bridge.sim_node', 'coni_tracker.tools.demo',
-               'coni_tracker.tools.recorder')
+               'coni_tracker.tools.recorder', 'coni_tracker.tools.live_view')
 """Entry points that need rclpy (the others, coni-tracker-analyze included, do not)."""
 
 
@@ -77,58 +77,168 @@ def test_package_xml_is_a_valid_ament_python_manifest():
     pkg.validate()
     assert pkg.get_build_type() == 'ament_python'
     deps = {d.name for d in pkg.exec_depends}
-    assert {'rclpy', 'sensor_msgs', 'geometry_msgs', 'nav_msgs', 'std_msgs', 'diagnostic_msgs',
-            'rosgraph_msgs', 'std_srvs', 'python3-pymavlink-pip'} <= deps
+    assert {'python3-pymavlink-pip', 'python3-filterpy-pip', 'python3-rosbags-pip'} <= deps
+    # every ROS package the code and the launch files import is an exec_depend
+    imported = _imported_modules(['coni_tracker', 'sim_bridge', 'launch'])
+    assert imported & ROS_PACKAGES <= deps, sorted(imported & ROS_PACKAGES - deps)
+    assert 'rclpy' in deps and 'launch_ros' in deps
+
+
+ROS_PACKAGES = {'ament_index_python', 'builtin_interfaces', 'diagnostic_msgs', 'geometry_msgs',
+                'launch', 'launch_ros', 'lifecycle_msgs', 'nav_msgs', 'rcl_interfaces', 'rclpy',
+                'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'std_srvs', 'tf2_msgs',
+                'visualization_msgs'}
+"""ROS 2 packages a Python module of this project may import."""
+
+
+def _imported_modules(folders) -> set[str]:
+    """Top-level names of every module imported under `folders` of the source tree."""
+    import ast
+    names = set()
+    for folder in folders:
+        for path in (ROOT / folder).rglob('*.py'):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Import):
+                    names |= {a.name.split('.')[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                    names.add(node.module.split('.')[0])
+    return names
 
 
 def _stub_launch_modules(monkeypatch, share: Path):
-    """Minimal stand-ins for launch / launch_ros / ament_index_python (not on PyPI)."""
-    made = {}
-
-    class Node:
-        def __init__(self, **kw):
-            made.setdefault('nodes', []).append(kw)
-
+    """Minimal stand-ins for launch / launch_ros / ament_index_python (not on PyPI): each
+    action becomes a tuple or dict that `_launched` evaluates."""
     def module(name, **attrs):
         m = types.ModuleType(name)
         m.__dict__.update(attrs)
         monkeypatch.setitem(sys.modules, name, m)
 
-    module('launch', LaunchDescription=lambda entities: entities)
-    module('launch.actions', DeclareLaunchArgument=lambda name, **kw: ('arg', name, kw))
+    module('launch', LaunchDescription=list)
+    module('launch.actions', DeclareLaunchArgument=lambda name, **kw: ('arg', name, kw),
+           IncludeLaunchDescription=lambda source, launch_arguments=():
+           ('include', source, dict(launch_arguments)))
+    module('launch.conditions', IfCondition=lambda v: ('if', v),
+           UnlessCondition=lambda v: ('unless', v))
+    module('launch.launch_description_sources', PythonLaunchDescriptionSource=str)
     module('launch.substitutions', LaunchConfiguration=lambda name: ('config', name))
     module('launch_ros')
-    module('launch_ros.actions', Node=Node)
+    module('launch_ros.actions', Node=lambda **kw: ('node', kw))
     module('ament_index_python')
     module('ament_index_python.packages', get_package_share_directory=lambda pkg: str(share))
-    return made
 
 
+def _launched(path: str, arguments: dict) -> list[dict]:
+    """The nodes launch file `path` starts with `arguments` (the others at their defaults),
+    includes followed, conditions applied, substitutions resolved to strings."""
+    entities = runpy.run_path(path)['generate_launch_description']()
+    values = {e[1]: e[2]['default_value'] for e in entities if e[0] == 'arg'}
+    values.update(arguments)
+
+    def resolve(v):
+        if isinstance(v, tuple) and v[0] == 'config':
+            return resolve(values[v[1]])
+        if isinstance(v, list):
+            return ''.join(resolve(x) for x in v)
+        if isinstance(v, dict):
+            return {k: resolve(x) for k, x in v.items()}
+        return v
+
+    nodes = []
+    for e in entities:
+        if e[0] == 'include':
+            nodes += _launched(e[1], {k: resolve(v) for k, v in e[2].items()})
+        elif e[0] == 'node':
+            kw = e[1]
+            cond = kw.get('condition')
+            if cond is not None and (resolve(cond[1]) == 'true') != (cond[0] == 'if'):
+                continue
+            nodes.append({**kw, 'parameters': [resolve(p) for p in kw['parameters']],
+                          'arguments': [resolve(a) for a in kw.get('arguments', [])],
+                          'namespace': resolve(kw.get('namespace', ''))})
+    return nodes
+
+
+@pytest.mark.parametrize('composed', ['true', 'false'])
 @pytest.mark.parametrize('name', ['sim.launch.py', 'onboard.launch.py', 'px4.launch.py'])
-def test_launch_files_start_the_shipped_executables(monkeypatch, name, setup_kwargs):
-    made = _stub_launch_modules(monkeypatch, ROOT)
-    ns = runpy.run_path(str(ROOT / 'launch' / name))
-    entities = ns['generate_launch_description']()
+def test_launch_files_start_the_shipped_executables(monkeypatch, name, composed, setup_kwargs):
+    _stub_launch_modules(monkeypatch, ROOT)
     scripts = {s.split('=')[0].strip() for s in setup_kwargs['entry_points']['console_scripts']}
+    installed = {f for _, files in setup_kwargs['data_files'] for f in files}
     sections = set(yaml.safe_load((ROOT / 'config' / 'ros_params.yaml').read_text()))
-    bridge_sections = set(yaml.safe_load((ROOT / 'config' / 'mavlink_bridge.yaml').read_text()))
-    nodes = made['nodes']
-    assert len(nodes) == (3 if name == 'onboard.launch.py' else 4)
-    for kw in nodes:
-        assert kw['package'] == 'coni_tracker'
-        assert kw['executable'] in scripts
-        if kw['name'] == 'mavlink_bridge':
-            assert kw['name'] in bridge_sections
-            assert kw['parameters'][0] == ('config', 'bridge_params_file')
-            continue
-        assert kw['name'] in sections             # its section of the params file
-        assert kw['parameters'][0] == ('config', 'params_file')
-    defaults = [e[2]['default_value'] for e in entities
-                if isinstance(e, tuple) and e[:2] == ('arg', 'params_file')]
-    assert defaults == [str(ROOT / 'config' / 'ros_params.yaml')]
-    if name == 'sim.launch.py':
-        mpc = next(kw for kw in nodes if kw['name'] == 'mpc')
-        assert mpc['parameters'][1] == {'use_sim_time': True, 'lockstep': True}
+    modes = ['lockstep', 'realtime'] if name == 'sim.launch.py' else [None]
+    for mode in modes:
+        nodes = _launched(str(ROOT / 'launch' / name),
+                          {'composed': composed, 'namespace': 'uav3',
+                           **({'mode': mode} if mode else {}),
+                           **({'rt_priority': '7'} if name == 'px4.launch.py' else {})})
+        exes = sorted(kw['executable'] for kw in nodes)
+        onboard = (['composed_node'] if composed == 'true'
+                   else ['imu_preprocessor_node', 'mpc_node', 'ukf_node'])
+        extra = {'sim.launch.py': ['sim_node'], 'px4.launch.py': ['mavlink_bridge_node']}
+        assert exes == sorted(onboard + extra.get(name, []))
+        for kw in nodes:
+            assert kw['package'] == 'coni_tracker' and kw['executable'] in scripts
+            assert kw['namespace'] == 'uav3', kw       # the whole stack in the namespace
+            files = [Path(p) for p in kw['parameters'] if isinstance(p, str)]
+            # the onboard nodes and the bridge take rt_priority (px4: given, otherwise 0)
+            rt = [] if kw['executable'] == 'sim_node' else [
+                '--rt-priority', '7' if name == 'px4.launch.py' else '0']
+            assert kw['arguments'][len(kw['arguments']) - len(rt):] == rt, kw
+            for f in files:            # shipped files, installed with the package
+                assert f.exists() and str(f.relative_to(ROOT)) in installed, f
+            if kw['executable'] == 'mavlink_bridge_node':
+                assert files == [ROOT / 'config' / 'mavlink_bridge.yaml']
+                continue
+            assert files[0] == ROOT / 'config' / 'ros_params.yaml'
+            settings = yaml.safe_load(files[1].read_text())
+            if kw['executable'] == 'composed_node':
+                assert kw['arguments'][0] == '--no-sim' and 'name' not in kw
+            else:
+                assert kw['name'] in sections       # its section of the params file
+            mpc = settings['mpc']['ros__parameters']
+            every = settings['/**']['ros__parameters']
+            assert every['use_sim_time'] is (name == 'sim.launch.py')
+            assert mpc['lockstep'] is (mode == 'lockstep')
+            assert (mpc.get('engagement') == 'autopilot') is (name == 'px4.launch.py')
+            if kw['executable'] == 'sim_node':
+                assert settings['sim']['ros__parameters']['mode'] == mode
+                assert settings['sim']['ros__parameters']['use_sim_time'] is False   # /clock
+                assert kw['parameters'][2] == {'scenario': 'high_dynamic'}
+
+
+def test_coni_tracker_launch_reads_the_launch_files_settings(monkeypatch):
+    """coni-tracker-launch starts what the launch file does, with the same settings file."""
+    from coni_tracker.tools import launcher
+    started, priorities = [], {}
+
+    class Group:
+        def __init__(self, *a, **kw):
+            self.procs = {}
+
+        def start(self, name, ros_args, module=None, args=(), nice=0, rt_priority=0):
+            started.append((name, module, args, list(ros_args)))
+            priorities[name] = rt_priority
+
+        def poll(self):
+            return {'sim': 0}
+
+        def stop(self, signalled=False):
+            return {}
+    monkeypatch.setattr(launcher, 'ProcessGroup', Group)
+    assert launcher.main(['sim', '--mode', 'realtime', '--scenario', 'low_dynamic']) == 0
+    (onboard, module, args, ros_args), (sim, _, _, sim_args) = started
+    assert (onboard, module, args) == ('onboard', 'coni_tracker.nodes.composed', ('--no-sim',))
+    assert ros_args == ['--params-file', str(ROOT / 'config' / 'ros_params.yaml'),
+                        '--params-file', str(ROOT / 'config' / 'launch' / 'sim_realtime.yaml')]
+    assert sim == 'sim' and sim_args == [*ros_args, '-p', 'scenario:=low_dynamic']
+    started.clear()
+    assert launcher.main(['px4', '--separate']) == 0
+    assert [s[0] for s in started] == ['imu_preprocessor', 'ukf', 'mpc', 'mavlink_bridge']
+    assert started[0][3][-1] == str(ROOT / 'config' / 'launch' / 'px4.yaml')
+    assert set(priorities.values()) == {0}
+    assert launcher.main(['px4', '--rt-priority', '7']) == 0
+    assert priorities == {'sim': 0, 'imu_preprocessor': 0, 'ukf': 0, 'mpc': 0, 'onboard': 7,
+                          'mavlink_bridge': 7}
 
 
 def _source_files() -> list[str]:
@@ -166,7 +276,8 @@ def test_colcon_build_installs_the_ros_package(tmp_path):
     for f in ('package.xml', 'config/ros_params.yaml', 'config/controller.yaml',
               'config/scenarios/high_dynamic.yaml', 'launch/sim.launch.py',
               'launch/onboard.launch.py', 'launch/px4.launch.py',
-              'config/mavlink_bridge.yaml'):
+              'config/mavlink_bridge.yaml', 'config/launch/sim_lockstep.yaml',
+              'config/launch/px4.yaml'):
         assert (share / 'coni_tracker' / f).exists(), f
     # the installed executable runs from the installed package (ros2 run would start it so)
     site = next((prefix / 'lib').glob('python3*/site-packages'))

@@ -1,11 +1,20 @@
 """The MAVLink bridge core against a scripted pymavlink autopilot on loopback (random ports)."""
 from __future__ import annotations
 
+import random
 import time
 
 import numpy as np
 import pytest
-from mavlink_support import OFFBOARD, Autopilot, free_port
+from mavlink_support import (
+    LONG_HEADER,
+    OFFBOARD,
+    Autopilot,
+    Sender,
+    frame,
+    free_port,
+    heartbeat_frame,
+)
 
 from coni_tracker.frames import GRAVITY, attitude_flu_enu_to_frd_ned, rot_to_quat, rpy_to_rot
 from coni_tracker.params import ConfigError, load
@@ -23,7 +32,7 @@ class Rig:
     only the commands a test expects)."""
 
     def __init__(self, key_bridge=None, key_ap=None, ap_system=1, **cfg):
-        port = free_port()
+        self.port = port = free_port()
         self.logs: list[tuple[str, str]] = []
         cfg = {'url': f'udpin:127.0.0.1:{port}', 'stream_rates': [], **cfg}
         self.bridge = Px4Bridge(load(BridgeConfig, cfg),
@@ -199,6 +208,22 @@ def test_watchdog_stop(rig_factory):
     assert not rig.ap.read('SET_ATTITUDE_TARGET')
     rig.stream(0.1)                                # setpoints back: forwarding resumes
     assert rig.bridge.watchdog == 'ok' and len(rig.ap.read('SET_ATTITUDE_TARGET')) == 10
+
+
+def test_a_stalled_bridge_is_not_a_lost_setpoint_stream(rig_factory):
+    """The bridge's own process stalls for 0.3 s (its queue holds the setpoints meanwhile):
+    the first call after the stall does not trip the watchdog; the setpoints that waited are
+    forwarded and the stream goes on. A stream that really stops still trips it."""
+    rig = rig_factory(setpoint_timeout=0.1)
+    rig.connect()
+    rig.stream(0.3)
+    rig.spin(0.3)                                   # the stall
+    assert rig.bridge.watchdog == 'ok' and rig.bridge.stats.watchdog_trips == 0
+    rig.stream(0.2)
+    assert rig.bridge.stats.watchdog_trips == 0
+    for _ in range(30):                             # no more setpoints, the bridge running
+        rig.spin()
+    assert rig.bridge.watchdog == 'stopped' and rig.bridge.stats.watchdog_trips == 1
 
 
 def test_watchdog_descend_levels_and_is_bounded(rig_factory):
@@ -458,3 +483,145 @@ def test_sample_times_follow_a_node_clock_that_starts_late(rig_factory):
         rig.bridge.spin_once(now, wall)
         if k > 105:
             assert now - rig.bridge.vehicle.position_t == pytest.approx(0.0, abs=3e-3)
+
+
+NAN21 = [float('nan')] * 21
+
+
+def odometry_message(t: float):
+    return mavlink.MAVLink_odometry_message(
+        round(t * 1e6), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED, 0.0, 0.0, 0.0,
+        [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, NAN21, NAN21, 0,
+        mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT, 100)
+
+
+@pytest.mark.parametrize('source', ['another socket', 'the autopilot address'])
+def test_truncated_frames_do_not_break_the_link(rig_factory, source):
+    """Each truncated frame ends with its datagram: the autopilot's next datagram parses.
+    From another socket the datagrams are dropped unparsed; from the autopilot's own address
+    (a link that corrupts datagrams) they are parsed and counted as bad."""
+    rig = rig_factory()
+    rig.connect()
+    attacker = Sender(rig.port)
+    if source == 'another socket':
+        send = attacker.send
+    else:
+        send = rig.ap.conn.write
+    cut = [LONG_HEADER, heartbeat_frame()[:15], frame(odometry_message(1.0))[:60]]
+    flown = []
+
+    def on_tick(r):                  # before every autopilot datagram truncated frames
+        send(cut[round(r.now * 100) % len(cut)])
+        send(LONG_HEADER)
+        r.ap.conn.mav.send(odometry_message(r.now))
+        flown.extend(r.ap.read('SET_ATTITUDE_TARGET'))
+    rig.stream(5.0, on_tick=on_tick)
+    time.sleep(0.01)
+    flown.extend(rig.ap.read('SET_ATTITUDE_TARGET'))
+    b = rig.bridge
+    assert b.link == 'up' and b.stats.link_losses == 0
+    assert len(flown) >= 0.99 * 500 and b.stats.forwarded >= 0.99 * 500
+    assert b.vehicle.positions >= 0.99 * 500         # the autopilot's ODOMETRY parsed
+    counted = b.stats.foreign_address if source == 'another socket' else b.stats.bad_messages
+    assert counted >= 0.99 * 1000                    # and each truncated frame counted
+    assert attacker.received() == 0
+    attacker.close()
+
+
+def test_a_flood_of_junk_from_many_ports(rig_factory):
+    rig = rig_factory()
+    rig.connect()
+    rng = random.Random(7)
+    senders = [Sender(rig.port) for _ in range(300)]
+    junk = [rng.randbytes(rng.randrange(1, 300)) for _ in range(60)]
+    junk += [LONG_HEADER, heartbeat_frame(kind=mavlink.MAV_TYPE_GCS,
+                                          autopilot=mavlink.MAV_AUTOPILOT_INVALID)]
+    flown = []
+
+    def read(r):
+        flown.extend(r.ap.read('SET_ATTITUDE_TARGET'))
+
+    def flood(r):
+        for _ in range(20):
+            rng.choice(senders).send(rng.choice(junk))
+        read(r)
+    rig.stream(1.0, on_tick=read)
+    before = np.median(rig.bridge.take_latencies())
+    forwarded = rig.bridge.stats.forwarded
+    rig.stream(3.0, on_tick=flood)                  # 6000 junk datagrams from 300 ports
+    during = rig.bridge.stats.forwarded - forwarded
+    rig.bridge.take_latencies()
+    rig.stream(1.0, on_tick=read)
+    after = np.median(rig.bridge.take_latencies())
+    time.sleep(0.01)
+    read(rig)
+    b = rig.bridge
+    assert b.link == 'up' and b.stats.link_losses == 0
+    assert during >= 0.99 * 300 and len(flown) >= 0.99 * 500
+    assert sum(s.received() for s in senders) == 0
+    assert after <= 4.0 * before + 0.3              # ms: one datagram per setpoint again
+    assert b.stats.foreign_address >= 0.9 * 6000
+    for s in senders:
+        s.close()
+
+
+def test_only_the_autopilot_hears_the_bridge(rig_factory):
+    """Before the autopilot's HEARTBEAT nothing is sent; then only to its address. Another
+    local socket's datagrams, a forged autopilot HEARTBEAT among them, are dropped."""
+    rig = rig_factory()
+    other = Sender(rig.port)
+    gcs = heartbeat_frame(kind=mavlink.MAV_TYPE_GCS, autopilot=mavlink.MAV_AUTOPILOT_INVALID)
+    for _ in range(20):
+        other.send(gcs)
+        other.send(b'\xfd\x09junk')
+        rig.spin()
+    assert rig.bridge.link == 'waiting'
+    assert other.received() == 0 and not rig.ap.read()
+    rig.connect()
+    rig.stream(0.1)
+    forged = frame(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+        OFFBOARD, mavlink.MAV_STATE_ACTIVE, 3))
+    dropped = rig.bridge.stats.foreign_address
+
+    def on_tick(r):
+        other.send(gcs)
+        other.send(forged)
+    rig.stream(1.0, on_tick=on_tick)
+    rig.spin()
+    b = rig.bridge
+    assert b.vehicle.mode == 'AUTO.LOITER' and not b.vehicle.armed
+    assert b.stats.foreign_address - dropped == 200
+    assert other.received() == 0
+    assert len(rig.ap.read('SET_ATTITUDE_TARGET')) >= 100
+    other.close()
+
+
+def test_the_lock_moves_to_a_new_autopilot_address_after_link_loss(rig_factory):
+    """A restarted autopilot on a new port is heard once the old one's link is lost."""
+    rig = rig_factory(link_timeout=1.0, heartbeat_period=0.2)
+    rig.connect()
+    old, new = rig.ap, Autopilot(rig.port)
+
+    def tick(k):
+        if k % 10 == 0:
+            new.heartbeat()
+        rig.bridge.forward(rig.now, rig.now, GRAVITY, (0.0, 0.0, 0.0))
+        rig.spin()
+    for k in range(50):                  # 0.5 s: the link to the old address still holds
+        tick(k)
+    assert rig.bridge.link == 'up' and not new.read()
+    assert len(old.read('SET_ATTITUDE_TARGET')) == 50
+    k = 50
+    while rig.bridge.link == 'up' and k < 200:
+        tick(k)
+        k += 1
+    assert rig.bridge.link == 'lost' and not new.read()
+    old.read()
+    for _ in range(20):
+        tick(k)
+        k += 1
+    assert rig.bridge.link == 'up'
+    assert new.read('SET_ATTITUDE_TARGET') and not old.read()
+    new.close()

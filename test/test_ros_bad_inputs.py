@@ -52,8 +52,9 @@ class Driver:
     def __init__(self, ctx):
         self.node = n = Node('fault_driver', context=ctx)
         self.rng = np.random.default_rng(0)
-        self.imu = n.create_publisher(Imu, interface.UGV_IMU, interface.SENSOR_QOS)
-        self.rel = n.create_publisher(Odometry, interface.RELATIVE_ODOM, interface.SENSOR_QOS)
+        self.imu = n.create_publisher(Imu, interface.UGV_IMU, interface.SENSOR_PUB_QOS)
+        self.rel = n.create_publisher(Odometry, interface.RELATIVE_ODOM,
+                                        interface.SENSOR_PUB_QOS)
         self.ref = n.create_publisher(PoseStamped, interface.REFERENCE, interface.COMMAND_QOS)
         self.clock = n.create_publisher(Clock, interface.CLOCK, interface.CLOCK_PUB_QOS)
         self.out = defaultdict(list)
@@ -63,10 +64,10 @@ class Driver:
                 (interface.MPC_STATUS, DiagnosticArray, big),
                 (interface.DIAGNOSTICS, DiagnosticArray, big),
                 ('/rosout', Log, big),
-                (interface.MEASURED_IMU, Imu, interface.SENSOR_QOS),
-                (interface.MEASURED_ACCEL, AccelStamped, interface.SENSOR_QOS),
-                (interface.PREVIEW_TWIST, TwistWithCovarianceStamped, interface.SENSOR_QOS),
-                (interface.PREVIEW_ACCEL, AccelWithCovarianceStamped, interface.SENSOR_QOS)):
+                (interface.MEASURED_IMU, Imu, interface.SENSOR_SUB_QOS),
+                (interface.MEASURED_ACCEL, AccelStamped, interface.SENSOR_SUB_QOS),
+                (interface.PREVIEW_TWIST, TwistWithCovarianceStamped, interface.SENSOR_SUB_QOS),
+                (interface.PREVIEW_ACCEL, AccelWithCovarianceStamped, interface.SENSOR_SUB_QOS)):
             n.create_subscription(typ, topic, lambda m, topic=topic: self.out[topic].append(m),
                                   qos)
         self.held = []

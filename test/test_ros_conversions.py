@@ -71,11 +71,10 @@ def test_measurement_pair_restores_the_specific_force_at_the_imu(lever_arm_in):
         imu, acc = cv.measurement_to_msgs(meas, 'ugv')
         assert imu.header.stamp == acc.header.stamp
         assert (imu.header.frame_id, acc.header.frame_id) == ('ugv', 'ugv')
-        back = cv.measurement_from_msgs(imu, acc, cfg)
+        back = cv.measurement_from_msgs(imu, acc)
         assert back.t == pytest.approx(meas.t, abs=1e-9)
-        for name in ('omega_G', 'alpha_G', 'a_app_G'):
+        for name in ('omega_G', 'alpha_G', 'a_app_G', 'f_imu_G'):
             assert getattr(back, name) == pytest.approx(getattr(meas, name), abs=1e-12)
-        assert back.f_imu_G == pytest.approx(meas.f_imu_G, abs=1e-9)
         checked += 1
     assert checked > 50
 
@@ -227,15 +226,6 @@ def test_readers_work_on_rosbags_messages():
         cv.estimate_from_msgs(tw, ac, 0.5).P)
 
 
-def test_the_analyzer_reads_the_interface_topics():
-    """coni-tracker-analyze keeps its own (ROS-free) copy of the topic names."""
-    from coni_tracker.nodes import interface
-    from coni_tracker.tools.analyze import TOPICS
-    names = {v for k, v in vars(interface).items() if k.isupper() and isinstance(v, str)}
-    assert set(TOPICS.values()) <= names
-    assert TOPICS['status'] == interface.MPC_STATUS and TOPICS['uav'] == interface.SIM_UAV_ODOM
-
-
 def test_a_run_that_did_not_keep_up_is_flagged():
     """coni-tracker-analyze / -demo warn when ticks were missed or the simulator fell behind."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -261,3 +251,24 @@ def test_a_run_that_did_not_keep_up_is_flagged():
     assert run_warnings(1000, 1000, [diag(**{'slip [s]': 0.05})], duration=10.0) == []
     behind = run_warnings(1000, 1000, [diag(**{'slip [s]': 0.3})], duration=10.0)
     assert behind[0].startswith('sim: 0.30 s behind')
+
+
+def test_the_analyzer_reads_a_stack_recorded_under_a_namespace(tmp_path):
+    """`coni-tracker-analyze --namespace uav3`: the stack's topics from /uav3, the shared ones
+    from where they are, each keyed by its TOPICS name."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from coni_tracker.tools.analyze import TOPICS, read_bag
+    store, string = get_typestore(Stores.ROS2_JAZZY), 'std_msgs/msg/String'
+    texts = {'/uav3/uav/mpc/config': 'ours', '/uav/mpc/config': 'another stack',
+             '/sim/scenario': 'shared', '/uav3/sim/scenario': 'not a topic of the stack'}
+    with Writer(tmp_path / 'bag', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        for i, (topic, text) in enumerate(texts.items()):
+            conn = writer.add_connection(topic, string, typestore=store)
+            writer.write(conn, i, store.serialize_cdr(store.types[string](data=text), string))
+    ours = read_bag(tmp_path / 'bag', namespace='uav3')
+    assert [m.data for m in ours[TOPICS['config']]] == ['ours']
+    assert [m.data for m in ours[TOPICS['scenario']]] == ['shared']
+    plain = read_bag(tmp_path / 'bag')
+    assert [m.data for m in plain[TOPICS['config']]] == ['another stack']

@@ -4,6 +4,7 @@
 truth in the bag, and the bag is checked with rosbags and with an independent MCAP reader.
 """
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -38,6 +39,7 @@ REQUIRED = {
     interface.SIM_SCENARIO: 'std_msgs/msg/String', interface.CLOCK: 'rosgraph_msgs/msg/Clock',
     interface.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+ABS = interface.absolute      # the names in the bag: the stack without a namespace
 
 
 @pytest.fixture(scope='module')
@@ -72,20 +74,20 @@ def test_bag_is_complete_and_readable_by_rosbags(demo):
     with AnyReader([out / 'bag']) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
         in_bag = {c.topic: c.msgcount for c in reader.connections}
-        assert all(topics.get(t) == ty for t, ty in REQUIRED.items()), topics
+        assert all(topics.get(ABS(t)) == ty for t, ty in REQUIRED.items()), topics
         assert in_bag == {t: n for t, n in counts.items()}      # every received message written
         n_imu, n_ctrl = round(DURATION * 200) + 1, round(DURATION * 100) + 1
         # reliable topics: exactly what was published
-        assert in_bag[interface.CLOCK] == in_bag[interface.SIM_UAV_ODOM] == n_ctrl
-        assert in_bag[interface.SIM_UGV_ODOM] == in_bag[interface.SIM_UGV_ACCEL] == n_ctrl
-        assert in_bag[interface.SETPOINT] == in_bag[interface.MPC_STATUS] >= n_ctrl - 1
-        assert in_bag[interface.SIM_SCENARIO] == in_bag[interface.MPC_CONFIG] == 1
+        assert in_bag[ABS(interface.CLOCK)] == in_bag[ABS(interface.SIM_UAV_ODOM)] == n_ctrl
+        assert in_bag[ABS(interface.SIM_UGV_ODOM)] == in_bag[ABS(interface.SIM_UGV_ACCEL)] == n_ctrl
+        assert in_bag[ABS(interface.SETPOINT)] == in_bag[ABS(interface.MPC_STATUS)] >= n_ctrl - 1
+        assert in_bag[ABS(interface.SIM_SCENARIO)] == in_bag[ABS(interface.MPC_CONFIG)] == 1
         # best-effort streams (SensorDataQoS): all of them unless the recorder was starved
-        assert 0.99 * n_imu <= in_bag[interface.UGV_IMU] <= n_imu
-        assert 0.99 * (n_imu - 1) <= in_bag[interface.MEASURED_IMU] <= n_imu - 1  # 1st seeds
-        assert 0.99 * n_ctrl <= in_bag[interface.RELATIVE_ODOM] <= n_ctrl
-        assert 0.99 * (n_ctrl - 1) <= in_bag[interface.PREVIEW_TWIST] <= n_ctrl
-        conn = next(c for c in reader.connections if c.topic == interface.SETPOINT)
+        assert 0.99 * n_imu <= in_bag[ABS(interface.UGV_IMU)] <= n_imu
+        assert 0.99 * (n_imu - 1) <= in_bag[ABS(interface.MEASURED_IMU)] <= n_imu - 1  # 1st seeds
+        assert 0.99 * n_ctrl <= in_bag[ABS(interface.RELATIVE_ODOM)] <= n_ctrl
+        assert 0.99 * (n_ctrl - 1) <= in_bag[ABS(interface.PREVIEW_TWIST)] <= n_ctrl
+        conn = next(c for c in reader.connections if c.topic == ABS(interface.SETPOINT))
         for _, _, raw in reader.messages(connections=[conn]):
             sp = reader.deserialize(raw, conn.msgtype)
             assert sp.header.frame_id == 'uav'
@@ -107,7 +109,7 @@ def test_bag_is_readable_by_an_independent_mcap_reader(demo):
         for schema, channel, _, decoded in reader.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
-            if channel.topic == interface.RELATIVE_ODOM:
+            if channel.topic == ABS(interface.RELATIVE_ODOM):
                 frames.add((decoded.header.frame_id, decoded.child_frame_id))
     assert counts == {t: n for t, n in recorded['counts'].items() if n}
     assert frames == {('ugv', 'uav')}
@@ -162,27 +164,42 @@ def test_realtime_mode_tracks_when_the_machine_keeps_up(tmp_path):
     assert metrics['rmse'] < RMSE_BOUND
 
 
-def test_composed_onboard_process_tracks_within_the_bound(tmp_path):
-    """The default deployment: the three onboard nodes in one process (composed_node
-    --no-sim), lockstep."""
-    duration = 4.0
+def _composed_lockstep_run(out: Path, duration: float) -> dict:
     proc = subprocess.run(
         [sys.executable, '-m', 'coni_tracker.tools.demo', '--scenario', 'high_dynamic',
-         '--duration', str(duration), '--out', str(tmp_path), '--quiet'],
+         '--duration', str(duration), '--out', str(out), '--quiet'],
         capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    metrics = json.loads(proc.stdout.strip().splitlines()[-1])
-    recorded = json.loads((tmp_path / 'recorded.json').read_text())
+    recorded = json.loads((out / 'recorded.json').read_text())
     assert recorded['exit_codes'] == {'onboard': 0, 'sim': 0}
-    assert metrics['steps'] == metrics['steps_expected'] == round(duration / 0.01)
-    assert metrics['warnings'] == []
-    assert metrics['rmse'] < RMSE_BOUND
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_composed_lockstep_is_identical_beside_two_cpu_hogs(tmp_path):
+    """The default deployment (the three onboard nodes in one process, composed_node
+    --no-sim) in lockstep: every tick answered and the same result, bit for bit, on an idle
+    machine and beside two processes that keep both cores busy."""
+    duration = 4.0
+    idle = _composed_lockstep_run(tmp_path / 'idle', duration)
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(2)]
+    try:
+        loaded = _composed_lockstep_run(tmp_path / 'loaded', duration)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    for metrics in (idle, loaded):
+        assert metrics['steps'] == metrics['steps_expected'] == round(duration / 0.01)
+        assert metrics['warnings'] == []
+        assert metrics['rmse'] < RMSE_BOUND
+    for key in ('rmse', 'max_error', 'violations', 'mode_fraction'):
+        assert loaded[key] == idle[key], key
 
 
 STUCK_NODE = '''
 import sys, time
 from rclpy.node import Node
-from coni_tracker.nodes.base import run
+from coni_tracker.nodes.process import run
 
 class Stuck(Node):
     NODE_NAME = 'stuck'
@@ -199,7 +216,7 @@ sys.exit(run(Stuck))
 
 
 def test_a_stuck_teardown_does_not_keep_the_process():
-    from coni_tracker.nodes.base import SHUTDOWN_GRACE
+    from coni_tracker.nodes.process import SHUTDOWN_GRACE
     proc = subprocess.Popen([sys.executable, '-c', STUCK_NODE], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == 'up'
@@ -215,7 +232,7 @@ BUSY_NODE = '''
 import sys
 from std_msgs.msg import Float64
 from rclpy.node import Node
-from coni_tracker.nodes.base import run
+from coni_tracker.nodes.process import run
 
 class Busy(Node):
     NODE_NAME = 'busy'
@@ -296,3 +313,45 @@ def test_the_nodes_die_with_a_killed_demo(tmp_path):
     finally:
         if demo.poll() is None:
             demo.kill()
+
+
+KILLED_DEMO_BAG = 2_000_000
+"""[bytes] of MCAP on disk before the demo is killed: about 3 simulated seconds."""
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='prctl is Linux only')
+def test_analyze_repairs_and_analyses_the_bag_of_a_killed_demo(tmp_path):
+    """SIGKILL of coni-tracker-demo mid-run: what the recorder flushed is analysed."""
+    demo = subprocess.Popen([sys.executable, '-m', 'coni_tracker.tools.demo', '--duration', '30',
+                             '--out', str(tmp_path), '--quiet'], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    mcap = tmp_path / 'bag' / 'bag.mcap'
+    try:
+        deadline = time.monotonic() + 180.0
+        while not (mcap.exists() and mcap.stat().st_size > KILLED_DEMO_BAG):
+            assert demo.poll() is None and time.monotonic() < deadline
+            time.sleep(0.2)
+        nodes = _children_of(demo.pid)
+        demo.kill()
+        demo.wait()
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+    deadline = time.monotonic() + 10.0
+    while any(_alive(p) for p in nodes) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = [p for p in nodes if _alive(p)]
+    for pid in left:                       # never leave them running after the test
+        os.kill(pid, signal.SIGKILL)
+    # the kernel's SIGTERM (die_with_parent) and any further signal stop every node
+    assert not left, f'node processes {left} still running 10 s after the demo was killed'
+    proc = subprocess.run([sys.executable, '-m', 'coni_tracker.tools.analyze', str(mcap.parent),
+                           '--out', str(tmp_path / 'analysis')], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.startswith(f'coni-tracker-analyze: reindexed {mcap.parent}: kept ')
+    metrics = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert 100 < metrics['steps'] < metrics['steps_expected'] == round(30.0 / 0.01)
+    assert metrics['warnings'][0].startswith('the bag ends ')
+    assert metrics['rmse'] < RMSE_BOUND
+    assert (tmp_path / 'analysis' / 'error.png').exists()

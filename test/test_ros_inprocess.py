@@ -21,16 +21,17 @@ from geometry_msgs.msg import (
     PoseStamped,
     TwistWithCovarianceStamped,
 )
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
+from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.base import make_executor
 from coni_tracker.nodes.composed import build
+from coni_tracker.nodes.process import make_executor
 from coni_tracker.tools.analyze import TOPICS, analyze
 from sim_bridge.closed_loop import run_closed_loop
 from sim_bridge.scenario import load_scenario
@@ -49,13 +50,20 @@ def collector(ctx, msgs):
     node = Node('collector', context=ctx)
     for key, topic in TOPICS.items():
         if key in ('preview_twist', 'preview_accel', 'relative'):
-            qos = interface.SENSOR_QOS
+            qos = interface.SENSOR_SUB_QOS
         elif key in ('scenario', 'config'):
             qos = interface.LATCHED_QOS
         else:
             qos = QoSProfile(depth=1000)
         node.create_subscription(TYPES[key], topic,
                                  lambda m, topic=topic: msgs[topic].append(m), qos)
+    node.create_subscription(Path, interface.MPC_PREDICTION,
+                             lambda m: msgs[interface.MPC_PREDICTION].append(m),
+                             QoSProfile(depth=1000))
+    for msg_type, topic in ((Imu, interface.UGV_IMU), (Odometry, interface.RELATIVE_ODOM)):
+        node.create_subscription(msg_type, topic,    # a default (reliable) subscriber: REP-2003
+                                 lambda m, topic=topic: msgs[f'reliable {topic}'].append(m),
+                                 QoSProfile(depth=1000))
     return node
 
 
@@ -87,18 +95,21 @@ def ros_run(request):
         if request.param:   # every measurement and preview went through the links
             assert links.delivered['measurement'] == nodes[0].published > 1000
             assert links.delivered['preview'] >= round(DURATION / 0.01)
-            assert len(msgs[interface.PREVIEW_TWIST]) > 0.9 * round(DURATION / 0.01)
+            preview = msgs[TOPICS['preview_twist']]     # as the collector keys them
+            assert len(preview) > 0.9 * round(DURATION / 0.01)
         else:
             assert links is None
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
     series, metrics, _ = analyze(msgs)
-    return series, metrics, wall, counters
+    counts = {k: len(v) for k, v in msgs.items()}
+    counts['paths'] = msgs[interface.MPC_PREDICTION]
+    return series, metrics, wall, counters, counts
 
 
 def test_lockstep_graph_tracks_like_run_closed_loop(ros_run):
-    series, metrics, wall, counters = ros_run
+    series, metrics, wall, counters, _ = ros_run
     ref = run_closed_loop(load_scenario(SCENARIO, {'duration': DURATION}), ControllerConfig())
     n = round(DURATION / 0.01)
     assert metrics['steps'] == n == len(ref.series['t'])
@@ -111,8 +122,29 @@ def test_lockstep_graph_tracks_like_run_closed_loop(ros_run):
           f"{ref.metrics['rmse']:.4f} m ({wall:.1f} s wall for {DURATION:g} s)")
 
 
+def test_a_reliable_subscriber_gets_the_sensor_streams(ros_run):
+    counts = ros_run[4]
+    assert counts[f'reliable {interface.UGV_IMU}'] > 0.9 * 200 * DURATION
+    assert counts[f'reliable {interface.RELATIVE_ODOM}'] > 0.9 * 100 * DURATION
+
+
+def test_the_predicted_path_is_published_at_10_hz_and_starts_at_the_next_state(ros_run):
+    series, paths = ros_run[0], ros_run[4]['paths']
+    assert len(paths) == pytest.approx(DURATION / 0.1, abs=2)
+    truth = {round(t, 4): p for t, p in zip(series['t'], series['p_G_A'], strict=True)}
+    errors = []
+    for path in paths[5:]:
+        assert path.header.frame_id == interface.UGV_FRAME and len(path.poses) == 60
+        first = path.poses[0]
+        t1 = round(first.header.stamp.sec + first.header.stamp.nanosec * 1e-9, 4)
+        if t1 in truth:             # one control period ahead: where the UAV then was
+            p = first.pose.position
+            errors.append(np.linalg.norm(np.array([p.x, p.y, p.z]) - truth[t1]))
+    assert len(errors) > 0.8 * (len(paths) - 5) and np.median(errors) < 0.05
+
+
 def test_the_graph_publishes_finite_setpoints_and_estimates(ros_run):
-    series, _, _, _ = ros_run
+    series, _, _, _, _ = ros_run
     for key in ('thrust', 'rates', 'u_G', 'omega_est', 'a_app_est'):
         assert np.all(np.isfinite(series[key][2:])), key
     # the platform preview follows the truth (the UKF runs behind the graph)

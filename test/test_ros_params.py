@@ -12,9 +12,9 @@ from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 
 from coni_tracker.config import ControllerConfig
-from coni_tracker.nodes.base import StartupError, config_fields
 from coni_tracker.nodes.imu_preprocessor_node import ImuPreprocessorNode
 from coni_tracker.nodes.mpc_node import MpcNode
+from coni_tracker.nodes.params import StartupError, config_fields
 from coni_tracker.nodes.ukf_node import UkfNode
 from sim_bridge.sim_node import SimNode
 
@@ -117,7 +117,7 @@ def test_the_shipped_params_file_loads_into_every_node(ctx):
         assert pre.params.cfg == ControllerConfig()     # the file restates the defaults
         assert ukf.cfg == ControllerConfig() and mpc.cfg == ControllerConfig()
         assert list(mpc.get_parameter('reference_position').value) == [0.0, 0.0, 1.5]
-        assert sim.scenario.name == 'high_dynamic' and sim.mode == 'lockstep'
+        assert sim.scenario.name == 'high_dynamic' and sim.cfg.mode == 'lockstep'
     finally:
         for n in nodes:
             n.destroy_node()

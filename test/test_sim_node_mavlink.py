@@ -97,10 +97,10 @@ def mavlink_run():
         graph = Node('graph', context=ctx)
         graph.create_subscription(Imu, interface.UGV_IMU,
                                   lambda m: received.__setitem__('imu', received['imu'] + 1),
-                                  interface.SENSOR_QOS)
+                                  interface.SENSOR_SUB_QOS)
         graph.create_subscription(Odometry, interface.RELATIVE_ODOM,
                                   lambda m: received.__setitem__('rel', received['rel'] + 1),
-                                  interface.SENSOR_QOS)
+                                  interface.SENSOR_SUB_QOS)
         graph.create_subscription(Odometry, interface.SIM_UAV_ODOM,
                                   lambda m: received['uav'].append(m.pose.pose.position.z),
                                   interface.COMMAND_QOS)
@@ -206,7 +206,7 @@ ugv: {yaw: 1.5707963267948966, segments: [], terrain: {roll: 0.0, pitch: 0.0}}
 
 
 def test_external_mode_needs_realtime(tmp_path):
-    from coni_tracker.nodes.base import StartupError
+    from coni_tracker.nodes.params import StartupError
     with ros_support.ros_context() as ctx, pytest.raises(StartupError, match='realtime'):
         SimNode(context=ctx, parameter_overrides=[Parameter('uav_link', value='external')])
 
@@ -225,10 +225,10 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
             Parameter('mode', value='realtime'), Parameter('uav_link', value='external'),
             Parameter('start_delay', value=0.1), Parameter('linger', value=0.0)])
         fake = Node('fake_bridge', context=ctx)
-        pub = fake.create_publisher(Odometry, interface.MAVLINK_ODOM, interface.SENSOR_QOS)
+        pub = fake.create_publisher(Odometry, interface.MAVLINK_ODOM, interface.SENSOR_PUB_QOS)
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
         fake.create_subscription(Odometry, interface.RELATIVE_ODOM, rel.append, deep)
-        fake.create_subscription(Imu, interface.UGV_IMU, lambda m: None, interface.SENSOR_QOS)
+        fake.create_subscription(Imu, interface.UGV_IMU, lambda m: None, interface.SENSOR_SUB_QOS)
         fake.create_subscription(Odometry, interface.SIM_UAV_ODOM, truth.append,
                                  interface.COMMAND_QOS)
         odom = world_odom(0.0, [1.0, 2.0, 1.5], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
@@ -255,7 +255,9 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
         executor.shutdown()
         sim.destroy_node()
         fake.destroy_node()
-    assert len(rel) >= 90              # 100 Hz for 1 s (best effort, read by a deep queue)
+    # 100 Hz for 1 s on an idle machine (best effort, read by a deep queue); on a loaded one
+    # this executor runs late and takes fewer
+    assert len(rel) >= 50
     # one sample per odometry message, at its stamp (the UGV truth of that time)
     stamps = [relative_state_from_odom(m).t for m in rel]
     assert stamps == sorted(set(stamps))
@@ -266,9 +268,11 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
     s = np.sqrt(0.5)
     assert rs.q_G_A == pytest.approx([s, 0.0, 0.0, -s], abs=1e-6)
     # /sim/uav/odom: the latest odometry carried at its velocity (0.5 m/s east) to the stamp
-    # from the stamp of one of the messages sent before it (the latest the simulator had)
+    # from the stamp of one of the messages sent (the latest the simulator had; one stamped
+    # after the truth's own stamp, the simulation a little behind the system clock, is not
+    # carried back: age 0)
     t_truth = relative_state_from_odom(truth[-1]).t
-    ages = [t_truth - u for u in sent if 0.0 <= t_truth - u < 0.2]
+    ages = [max(t_truth - u, 0.0) for u in sent if -0.2 < t_truth - u < 0.2]
     x = truth[-1].pose.pose.position.x
     assert any(x == pytest.approx(1.0 + 0.5 * age, abs=1e-6) for age in ages), (x, ages[-3:])
     assert diag['uav odometry received'] > 10

@@ -11,10 +11,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from coni_tracker import dynamics
-from coni_tracker.frames import G_W, GRAVITY, quat_multiply, quat_to_rot, rot_to_quat, vee
+from coni_tracker.frames import G_W, GRAVITY, quat_multiply, quat_to_rot, vee
 from coni_tracker.params import replace
 from coni_tracker.types import ImuSample, RelativeState, Setpoint
-from sim_bridge import fastmath
 from sim_bridge.scenario import (
     Segment,
     TerrainConfig,
@@ -26,7 +25,7 @@ from sim_bridge.scenario import (
 from sim_bridge.sensors import relative_from_world, specific_force_at
 from sim_bridge.simulator import Simulator
 from sim_bridge.uav import UavModel
-from sim_bridge.ugv import UgvTrajectory, quat_zyx, rot_zyx
+from sim_bridge.ugv import UgvTrajectory
 
 H = 1e-3  # s, finite-difference step
 
@@ -71,29 +70,6 @@ def window_times(traj, t0, n=5, h=H):
     while np.any((traj.starts > t0 - 1e-9) & (traj.starts < t0 + (n - 1) * h + 1e-9)):
         t0 += 0.01
     return t0 + h * np.arange(n)
-
-
-# -- small math ------------------------------------------------------------------------------
-
-def test_fastmath_matches_numpy_and_scipy():
-    rng = np.random.default_rng(1)
-    qa, qb = rot_to_quat(Rotation.random(2, random_state=3).as_matrix())
-    np.testing.assert_allclose(fastmath.quat_mul(qa, qb), quat_multiply(qa, qb), atol=1e-14)
-    rv = rng.normal(size=(5, 3))
-    expect = rot_to_quat(Rotation.from_rotvec(rv).as_matrix())
-    got = fastmath.rotvec_to_quat(rv)
-    got = np.where(got[:, :1] < 0, -got, got)
-    np.testing.assert_allclose(got, expect, atol=1e-12)
-    np.testing.assert_allclose(fastmath.rotvec_to_quat(np.zeros(3)), [1, 0, 0, 0])
-
-
-def test_zyx_rotation_and_quaternion_match_scipy():
-    rng = np.random.default_rng(2)
-    rpy = rng.uniform(-1.2, 1.2, size=(6, 3))
-    expect = Rotation.from_euler('ZYX', rpy[:, ::-1]).as_matrix()
-    np.testing.assert_allclose(rot_zyx(rpy[:, 0], rpy[:, 1], rpy[:, 2]), expect, atol=1e-14)
-    q = quat_zyx(rpy[:, 0], rpy[:, 1], rpy[:, 2])
-    np.testing.assert_allclose(quat_to_rot(q), expect, atol=1e-14)
 
 
 # -- UGV kinematics --------------------------------------------------------------------------

@@ -8,18 +8,13 @@ import scipy.linalg
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+import coni_tracker.ukf as ukf_module
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.params import replace
+from coni_tracker.platform_model import confidence, process_noise, transition_matrix
 from coni_tracker.preprocessing import ImuPreprocessor, alpha_meas_noise_std
 from coni_tracker.types import ImuSample, PlatformMeasurement
-from coni_tracker.ukf import (
-    PlatformUkf,
-    closes_tick,
-    confidence,
-    nearest_spd,
-    process_noise,
-    transition_matrix,
-)
+from coni_tracker.ukf import PlatformUkf, closes_tick, nearest_spd
 
 RATE = 200.0
 SIGMA_GYRO = 0.15
@@ -291,17 +286,21 @@ def test_process_noise_is_exact_for_any_interval():
     np.testing.assert_allclose(process_noise(0.005, **q)[3:6, 3:6], 0.08 ** 2 * np.eye(3))
 
 
-def test_sigma_alpha_auto_and_the_weight_of_alpha_meas():
-    """alpha_meas is a function of the gyro history: at its true (auto) std it barely changes
-    the estimate versus not using it; at the paper's 0.2 rad/s^2 it dominates and the alpha
-    error grows several-fold."""
+def test_alpha_meas_std_and_the_weight_of_alpha_meas(monkeypatch):
+    """alpha_meas is a function of the gyro history: at its true std it barely changes the
+    estimate versus not using it (a std 200x larger: no weight); at the paper's 0.2 rad/s^2
+    it dominates and the alpha error grows several-fold."""
     ukf = PlatformUkf(UkfConfig(), (0.0, 0.0, 0.0), True)
     assert ukf.sigma_alpha == pytest.approx(alpha_meas_noise_std(SIGMA_GYRO, 1.0 / RATE, 6.0))
     assert ukf.sigma_alpha > 5.0
     truth = platform_truth('alpha_step')
     auto = standard_run('alpha_step', True)
-    ignored = run_pipeline(truth, True, replace(UkfConfig(), use_alpha_meas=False))
-    paper = run_pipeline(truth, True, replace(UkfConfig(), sigma_alpha_auto=False))
+    true_std = ukf_module.alpha_meas_std
+    monkeypatch.setattr(ukf_module, 'alpha_meas_std', lambda *a, **k: 200.0 * true_std(*a, **k))
+    ignored = run_pipeline(truth, True)
+    monkeypatch.setattr(ukf_module, 'alpha_meas_std',
+                        lambda *a, n_mean=1: 0.2 / np.sqrt(n_mean))     # 5.1.1
+    paper = run_pipeline(truth, True)
     assert abs(auto['alpha'] - ignored['alpha']) < 0.05 * ignored['alpha']
     assert paper['alpha'] > 3.0 * auto['alpha']
 

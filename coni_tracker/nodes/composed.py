@@ -1,24 +1,21 @@
 """composed_node: the nodes in one process and one executor (rclpy has no component container).
 
-    composed_node [--no-sim] --ros-args --params-file config/ros_params.yaml
+    composed_node [--no-sim] [--rt-priority N] --ros-args --params-file config/ros_params.yaml
 
 Each node reads its own section of the params file, exactly as when it runs alone. With the
 simulator (default) the process ends when the scenario does. The three onboard nodes hand
 their measurements and previews to each other in-process (`LocalLinks`: the objects
 themselves, no message, no serialisation, no middleware hop; the topics are still published
-on DDS while another process subscribes); `--dds-links` makes them talk over DDS instead, as
-separate processes do.
+on DDS while another process subscribes).
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
-from rclpy.utilities import remove_ros_args
-
-from coni_tracker.nodes.base import LocalLinks, run
 from coni_tracker.nodes.imu_preprocessor_node import ImuPreprocessorNode
+from coni_tracker.nodes.links import LocalLinks
 from coni_tracker.nodes.mpc_node import MpcNode
+from coni_tracker.nodes.process import process_args, run
 from coni_tracker.nodes.ukf_node import UkfNode
 
 ONBOARD = (ImuPreprocessorNode, UkfNode, MpcNode)
@@ -39,16 +36,10 @@ def build(with_sim: bool = True, context=None, overrides: dict | None = None,
 
 
 def main(args=None) -> int:
-    argv = remove_ros_args(sys.argv if args is None else args)
-    p = argparse.ArgumentParser(prog='composed_node', description=__doc__.splitlines()[0])
-    p.add_argument('--no-sim', action='store_true', help='only the three onboard nodes')
-    p.add_argument('--dds-links', action='store_true',
-                   help='the onboard nodes talk over DDS as separate processes do (default: '
-                        'in-process hand-over of what ' + ', '.join(sorted(LocalLinks().topics))
-                        + ' carry)')
-    opts = p.parse_args(argv[1:])
-    return run(lambda: build(not opts.no_sim, intra_process=not opts.dds_links), args,
-               name='composed_node')
+    opts = process_args('composed_node', args, add=lambda p: p.add_argument(
+        '--no-sim', action='store_true', help='only the three onboard nodes'))
+    return run(lambda: build(not opts.no_sim, intra_process=True), args,
+               name='composed_node', options=opts)
 
 
 if __name__ == '__main__':

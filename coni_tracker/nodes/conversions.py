@@ -25,7 +25,6 @@ import numpy as np
 
 from coni_tracker.frames import quat_to_rot, yaw_of
 from coni_tracker.linalg import finite
-from coni_tracker.preprocessing import compensation
 from coni_tracker.types import (
     ImuSample,
     PlatformEstimate,
@@ -133,9 +132,10 @@ def measurement_to_msgs(meas: PlatformMeasurement, frame_id: str, out=None):
     """PlatformMeasurement -> (sensor_msgs/Imu, geometry_msgs/AccelStamped), same stamp.
 
     Imu: angular_velocity = omega_G, linear_acceleration = a_app_G (the IMU moved to the G
-    origin, eq. 2.2), covariances unknown (zeros). AccelStamped: linear = a_app_G, angular =
-    alpha_meas (the filtered gyro derivative). `out`: an (Imu, AccelStamped) pair to fill,
-    made by this function (only stamp and values change).
+    origin, eq. 2.2), covariances unknown (zeros). AccelStamped: linear = f_imu_G (the specific
+    force at the IMU, in G, before the lever-arm compensation: what a UKF with the lever arm in
+    h(x) measures), angular = alpha_meas (the filtered gyro derivative). `out`: an
+    (Imu, AccelStamped) pair to fill, made by this function (only stamp and values change).
     """
     stamp = sec_to_stamp(meas.t)
     if out is not None:
@@ -144,7 +144,7 @@ def measurement_to_msgs(meas: PlatformMeasurement, frame_id: str, out=None):
         imu.header.frame_id = acc.header.frame_id = frame_id
         set_vec(imu.angular_velocity, meas.omega_G)
         set_vec(imu.linear_acceleration, meas.a_app_G)
-        set_vec(acc.accel.linear, meas.a_app_G)
+        set_vec(acc.accel.linear, meas.f_imu_G)
         set_vec(acc.accel.angular, meas.alpha_G)
         return imu, acc
     imu = Imu()
@@ -156,26 +156,17 @@ def measurement_to_msgs(meas: PlatformMeasurement, frame_id: str, out=None):
     acc = AccelStamped()
     acc.header.stamp = stamp
     acc.header.frame_id = frame_id
-    set_vec(acc.accel.linear, meas.a_app_G)
+    set_vec(acc.accel.linear, meas.f_imu_G)
     set_vec(acc.accel.angular, meas.alpha_G)
     return imu, acc
 
 
-def measurement_from_msgs(imu, accel, preprocess_cfg) -> PlatformMeasurement:
-    """(Imu, AccelStamped) of `measurement_to_msgs` -> PlatformMeasurement.
-
-    f_imu_G (needed when the UKF does the lever-arm compensation) is not transported; it is
-    restored exactly as `ImuPreprocessor` removed it: f = a_app + compensation(omega_c, alpha,
-    r_G) with the low-passed rate omega_c = omega - tau alpha, tau = 1 / (2 pi f_c) (a test
-    keeps this identity with the preprocessor).
-    """
-    omega = vec(imu.angular_velocity)
-    a_app = vec(imu.linear_acceleration)
-    alpha = vec(accel.accel.angular)
-    tau = 1.0 / (2.0 * math.pi * preprocess_cfg.alpha_cutoff_hz)
-    f_imu = a_app + compensation(omega - tau * alpha, alpha, preprocess_cfg.lever_arm)
-    return PlatformMeasurement(t=stamp_to_sec(imu.header.stamp), omega_G=omega, alpha_G=alpha,
-                               a_app_G=a_app, f_imu_G=f_imu)
+def measurement_from_msgs(imu, accel) -> PlatformMeasurement:
+    """(Imu, AccelStamped) of `measurement_to_msgs` -> PlatformMeasurement."""
+    return PlatformMeasurement(
+        t=stamp_to_sec(imu.header.stamp), omega_G=vec(imu.angular_velocity),
+        alpha_G=vec(accel.accel.angular), a_app_G=vec(imu.linear_acceleration),
+        f_imu_G=vec(accel.accel.linear))
 
 
 # -- platform estimate / preview ---------------------------------------------------------------

@@ -17,18 +17,13 @@ from geometry_msgs.msg import AccelStamped
 from sensor_msgs.msg import Imu
 
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.base import (
-    OK,
-    WARN,
-    ConfigParameters,
-    DiagnosedNode,
-    InputMonitor,
-    declare,
-    refuse_changes,
-    run,
-    subscribed,
-)
+from coni_tracker.nodes.base import DiagnosedNode
 from coni_tracker.nodes.conversions import imu_sample_from_msg, measurement_to_msgs
+from coni_tracker.nodes.diagnostics import OK, WARN
+from coni_tracker.nodes.links import subscribed
+from coni_tracker.nodes.monitors import InputMonitor
+from coni_tracker.nodes.params import ConfigParameters, declare, refuse_changes
+from coni_tracker.nodes.process import run
 from coni_tracker.preprocessing import ImuPreprocessor
 
 
@@ -50,11 +45,12 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.published = 0
         self._rejected_seen = 0
         self._out = None                 # the (Imu, AccelStamped) pair reused for publishing
-        self.pub_imu = self.create_publisher(Imu, interface.MEASURED_IMU, interface.SENSOR_QOS)
-        self.pub_accel = self.create_publisher(AccelStamped, interface.MEASURED_ACCEL,
-                                               interface.SENSOR_QOS)
-        self.create_subscription(Imu, interface.UGV_IMU, self._on_imu, interface.SENSOR_QOS,
-                                 fast=True)
+        self.pub_imu = self.create_linked_publisher(Imu, interface.MEASURED_IMU,
+                                                    interface.SENSOR_PUB_QOS)
+        self.pub_accel = self.create_linked_publisher(AccelStamped, interface.MEASURED_ACCEL,
+                                                      interface.SENSOR_PUB_QOS)
+        self.create_decoded_subscription(Imu, interface.UGV_IMU, self._on_imu,
+                                         interface.SENSOR_SUB_QOS)
 
     def _reconfigure(self, cfg, quiet: bool = False) -> None:
         if not quiet:

@@ -17,7 +17,9 @@ SET_ATTITUDE_TARGET (`coni_tracker.px4.bridge`). Publishes:
   /uav/mavlink/ground_truth  nav_msgs/Odometry as /uav/mavlink/odom, from a simulated
                        autopilot's ground truth (HIL_STATE_QUATERNION, e.g. PX4 SITL with SIH,
                        when `stream_rates` asks for it); stamped on arrival
-  /diagnostics         link state, message counts, forwarded / invalid setpoints, latency
+  /diagnostics         link state, the autopilot's address (a UDP link locks onto it, see
+                       `coni_tracker.px4.link`), message and dropped-datagram counts,
+                       forwarded / invalid setpoints, latency
 Services (std_srvs/Trigger; success = the command was sent, the log shows its ACK):
   /uav/mavlink/{offboard,arm,disarm,land,hold}
 Parameters: one per field of `coni_tracker.px4.config.BridgeConfig` (config/mavlink_bridge.yaml
@@ -29,27 +31,20 @@ import sys
 import time
 
 import numpy as np
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import QuaternionStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
-from coni_tracker.frames import attitude_frd_ned_to_flu_enu, frd_to_flu, ned_to_enu
+from coni_tracker.frames import attitude_frd_ned_to_flu_enu, frd_to_flu, ned_to_enu, quat_to_rot
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.base import (
-    ERROR,
-    OK,
-    WARN,
-    DiagnosedNode,
-    StartupError,
-    config_fields,
-    declare,
-    descriptor,
-    run,
-)
-from coni_tracker.nodes.conversions import stamp_to_sec, world_odom
-from coni_tracker.params import ConfigError, load, replace, to_dict
+from coni_tracker.nodes.base import DiagnosedNode
+from coni_tracker.nodes.conversions import stamp_ns, stamp_to_sec, world_odom
+from coni_tracker.nodes.diagnostics import ERROR, OK, WARN
+from coni_tracker.nodes.params import StartupError, declare, declare_config
+from coni_tracker.nodes.process import run
+from coni_tracker.params import ConfigError, replace
 from coni_tracker.px4.bridge import Px4Bridge
 from coni_tracker.px4.config import BridgeConfig
 from coni_tracker.px4.mav import load_signing_key
@@ -67,19 +62,7 @@ class MavlinkBridgeNode(DiagnosedNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        values = {}
-        defaults = to_dict(BridgeConfig())
-        for name, meta, hint in config_fields(BridgeConfig):
-            kind = 'array' if isinstance(defaults[name], list) else hint
-            d = descriptor(meta.get('doc', ''), lo=meta.get('lo'), hi=meta.get('hi'),
-                           kind=kind, choices=meta.get('choices'), unit=meta.get('unit', ''),
-                           read_only=name not in RUNTIME_SETTABLE)
-            value = self.declare_parameter(name, defaults[name], d).value
-            values[name] = list(value) if kind == 'array' else value
-        try:
-            self.cfg = load(BridgeConfig, values)
-        except ConfigError as exc:
-            raise StartupError(f'parameter {exc}') from None
+        self.cfg = declare_config(self, BridgeConfig, settable=RUNTIME_SETTABLE)
         self.world_frame = declare(self, 'world_frame', interface.WORLD_FRAME,
                                    'frame id of the autopilot\'s local frame (as ENU)',
                                    read_only=True)
@@ -100,7 +83,7 @@ class MavlinkBridgeNode(DiagnosedNode):
         self.add_post_set_parameters_callback(self._apply)
 
         self.pub_odom = self.create_publisher(Odometry, interface.MAVLINK_ODOM,
-                                              interface.SENSOR_QOS)
+                                              interface.SENSOR_PUB_QOS)
         self.pub_mode = self.create_publisher(String, interface.MAVLINK_MODE,
                                               interface.LATCHED_QOS)
         self.pub_armed = self.create_publisher(Bool, interface.MAVLINK_ARMED,
@@ -110,10 +93,15 @@ class MavlinkBridgeNode(DiagnosedNode):
         self.pub_landed = self.create_publisher(Bool, interface.MAVLINK_LANDED,
                                                 interface.LATCHED_QOS)
         self.pub_truth = self.create_publisher(Odometry, interface.MAVLINK_TRUTH,
-                                               interface.SENSOR_QOS)
+                                               interface.SENSOR_PUB_QOS)
         self._truth_count = 0
-        self.sub = self.create_subscription(TwistStamped, interface.SETPOINT, self._on_setpoint,
-                                            interface.COMMAND_QOS, fast=True)
+        self.sub = self.create_decoded_subscription(TwistStamped, interface.SETPOINT,
+                                                    self._on_setpoint, interface.COMMAND_QOS)
+        self._attitude: tuple[int, object] | None = None    # (stamp ns, quaternion) latest
+        self.attitude_unpaired = 0
+        if self.cfg.setpoint_mode == 'attitude':
+            self.create_decoded_subscription(QuaternionStamped, interface.ATTITUDE_TARGET,
+                                             self._on_attitude_target, interface.COMMAND_QOS)
         self.command_services = [self.create_service(Trigger, f'{interface.MAVLINK_NS}/{name}',
                                              self._service(name)) for name in COMMANDS]
         self._published_state = None
@@ -167,11 +155,31 @@ class MavlinkBridgeNode(DiagnosedNode):
         return handle
 
     # -- data flow ---------------------------------------------------------------------------
+    def _on_attitude_target(self, msg: QuaternionStamped) -> None:
+        self._attitude = (stamp_ns(msg.header.stamp), msg.quaternion)
+
     def _on_setpoint(self, msg: TwistStamped) -> None:
         t_in = time.perf_counter()
         w = msg.twist.angular
+        R_A_Ad = None
+        if self._attitude is not None:       # attitude mode: the target of the same stamp
+            stamp, q = self._attitude
+            if stamp == stamp_ns(msg.header.stamp):
+                R_A_Ad = self._target_rotation(q)
+            else:
+                self.attitude_unpaired += 1
         self.bridge.forward(self.now(), stamp_to_sec(msg.header.stamp), msg.twist.linear.z,
-                            (w.x, w.y, w.z), received=t_in)
+                            (w.x, w.y, w.z), received=t_in, R_A_Ad=R_A_Ad)
+
+    def _target_rotation(self, q):
+        """The rotation of a target quaternion, None (counted by the bridge) if it is not a
+        finite unit quaternion."""
+        a = np.array([q.w, q.x, q.y, q.z], dtype=float)
+        n = float(np.linalg.norm(a))
+        if not (np.isfinite(n) and abs(n - 1.0) < 1e-3):
+            self.bridge.stats.invalid_attitude += 1
+            return None
+        return quat_to_rot(a / n)
 
     def _on_poll(self) -> None:
         b = self.bridge
@@ -204,16 +212,22 @@ class MavlinkBridgeNode(DiagnosedNode):
         b, s, v = self.bridge, self.bridge.stats, self.bridge.vehicle
         lat = np.asarray(b.take_latencies() or [0.0])
         values = {
-            'url': self.cfg.url, 'link': b.link, 'autopilot mode': v.mode, 'armed': v.armed,
+            'url': self.cfg.url, 'link': b.link, 'autopilot address': b.autopilot_address,
+            'autopilot mode': v.mode, 'armed': v.armed,
             'engage': b.engage, 'watchdog': b.watchdog, 'signing': b.signing,
             'hover throttle': b.thrust_model.hover_throttle,
             'autopilot MPC_THR_HOVER': b.hover_from_autopilot if b.hover_from_autopilot
             is not None else 'unknown',
             'setpoints in': s.setpoints_in, 'forwarded': s.forwarded, 'invalid': s.invalid,
             'not forwarded (no link)': s.not_forwarded, 'throttle clipped': s.throttle_clipped,
+            'setpoint mode': self.cfg.setpoint_mode, 'sent as attitude targets':
+            s.attitude_targets, 'invalid attitude targets': s.invalid_attitude,
+            'setpoints without an attitude target': self.attitude_unpaired,
             'descend setpoints': s.descend_sent, 'watchdog trips': s.watchdog_trips,
             'messages in': s.messages_in, 'foreign system messages': s.foreign,
-            'bad messages': s.bad_messages, 'link losses': s.link_losses,
+            'bad messages': s.bad_messages,
+            'datagrams from other addresses': s.foreign_address, 'send errors': s.send_errors,
+            'link losses': s.link_losses,
             'commands sent': s.commands_sent, 'commands refused': s.commands_refused,
             'engaged': b.engaged, 'landed': v.landed if v.landed is not None else 'unknown',
             'odometry source': 'ODOMETRY' if v.odometry else 'LOCAL_POSITION_NED',

@@ -40,29 +40,20 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import (
     AccelWithCovarianceStamped,
     PoseStamped,
+    QuaternionStamped,
     TwistStamped,
     TwistWithCovarianceStamped,
 )
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64, String
 
 from coni_tracker.controller import CgsMpcController
 from coni_tracker.engagement import FlightSupervisor
+from coni_tracker.frames import GRAVITY, rot_to_quat
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.base import (
-    OK,
-    WARN,
-    ConfigParameters,
-    DiagnosedNode,
-    InputMonitor,
-    StartupError,
-    TimeBaseWatch,
-    declare,
-    diagnostic_status,
-    run,
-)
+from coni_tracker.nodes.base import DiagnosedNode
 from coni_tracker.nodes.conversions import (
     estimate_from_msgs,
     estimate_is_valid,
@@ -70,14 +61,24 @@ from coni_tracker.nodes.conversions import (
     reference_from_pose,
     relative_state_from_odom,
     sec_to_stamp,
+    set_quat,
     setpoint_to_msg,
     stamp_ns,
     stamp_to_sec,
 )
+from coni_tracker.nodes.diagnostics import OK, WARN, StepStatus
+from coni_tracker.nodes.monitors import HalfPairs, InputMonitor
+from coni_tracker.nodes.params import ConfigParameters, StartupError, declare
+from coni_tracker.nodes.process import run
 from coni_tracker.params import to_dict
+from coni_tracker.stamps import REBASED, REFUSED, StampOrder
 from coni_tracker.types import PlatformEstimate
 
 _EPS = 1e-6
+_RATE_KEYS, _U_KEYS, _D_KEYS = ('rates_p', 'rates_q', 'rates_r'), ('u_G_x', 'u_G_y', 'u_G_z'), \
+    ('d_G_x', 'd_G_y', 'd_G_z')
+_Q_POS_KEYS, _R_KEYS = ('q_pos_x', 'q_pos_y', 'q_pos_z'), ('r_x', 'r_y', 'r_z')
+"""Keys of the per-step status' vector values."""
 ENGAGEMENTS = ('none', 'autopilot')
 TIMER_SLACK = 0.9
 """A wall-timer firing up to this many periods late is still the next tick (see above)."""
@@ -114,6 +115,14 @@ class MpcNode(DiagnosedNode):
                                         '(wall time)', lo=0.01, hi=60.0, unit='s')
         self.publish_status = declare(self, 'publish_status', True,
                                       'publish the per-step status on /uav/mpc/status')
+        self.prediction_period = declare(
+            self, 'prediction_period', 0.1, 'period of the MPC\'s predicted path on '
+            '/uav/mpc/prediction (nav_msgs/Path in the UGV frame, for RViz or Foxglove; '
+            'published only while subscribed); 0: never', lo=0.0, hi=10.0, unit='s')
+        self.publish_attitude = declare(
+            self, 'publish_attitude', False, 'publish each MPC step\'s attitude target on '
+            '/uav/cmd/attitude (before the setpoint, same stamp; for an attitude-target '
+            'autopilot interface: mavlink_bridge_node setpoint_mode attitude)', read_only=True)
         self.body_rates_topic = declare(
             self, 'body_rates_topic', '', 'nav_msgs/Odometry of the UAV whose twist.angular is '
             'its measured body rate (FLU), e.g. /uav/mavlink/odom: the online actuation-delay '
@@ -134,10 +143,10 @@ class MpcNode(DiagnosedNode):
         self._autopilot = (False, None)             # (engaged, landed) as last reported
         self._build(self.params.cfg)
         self.confidence = 1.0
-        self._pending_platform: dict[int, list] = {}
-        self.ref_accepted = self.ref_dropped = self.wrong_frame = self.unpaired = 0
+        self.platform_halves = HalfPairs()     # preview twist + accel of one estimate
+        self.ref_accepted = self.ref_dropped = self.wrong_frame = 0
         self.restarts = 0
-        self.plat_time = TimeBaseWatch()
+        self.plat_order = StampOrder()      # the platform estimates' time order
         self.steps = 0
         self.wait_timeouts = self.late = self.missed = 0
         self._pending: int | None = None            # tick index waiting for its inputs
@@ -149,24 +158,33 @@ class MpcNode(DiagnosedNode):
 
         self.pub_setpoint = self.create_publisher(TwistStamped, interface.SETPOINT,
                                                   interface.COMMAND_QOS)
+        self.pub_attitude = (self.create_publisher(QuaternionStamped, interface.ATTITUDE_TARGET,
+                                                   interface.COMMAND_QOS)
+                             if self.publish_attitude else None)
+        self._attitude_msg = QuaternionStamped()
+        self._attitude_msg.header.frame_id = self.body_frame_id
+        self._step_status = StepStatus(self, 'mpc_step', self.frame_id)
+        self.pub_prediction = self.create_publisher(Path, interface.MPC_PREDICTION,
+                                                    interface.COMMAND_QOS)
+        self._next_prediction = -math.inf
         self.pub_status = self.create_publisher(DiagnosticArray, interface.MPC_STATUS,
                                                 interface.COMMAND_QOS)
         self.pub_config = self.create_publisher(String, interface.MPC_CONFIG,
                                                 interface.LATCHED_QOS)
-        self.create_subscription(Odometry, interface.RELATIVE_ODOM, self._on_relative,
-                                 interface.SENSOR_QOS, fast=True)
+        self.create_decoded_subscription(Odometry, interface.RELATIVE_ODOM, self._on_relative,
+                                         interface.SENSOR_SUB_QOS)
         if not self.link_in('preview', self._on_estimate):
-            self.create_subscription(TwistWithCovarianceStamped, interface.PREVIEW_TWIST,
-                                     self._on_preview_twist, interface.SENSOR_QOS, fast=True)
-            self.create_subscription(AccelWithCovarianceStamped, interface.PREVIEW_ACCEL,
-                                     self._on_preview_accel, interface.SENSOR_QOS, fast=True)
-            self.create_subscription(Float64, interface.CONFIDENCE, self._on_confidence,
-                                     interface.SENSOR_QOS, fast=True)
+            self.create_decoded_subscription(TwistWithCovarianceStamped, interface.PREVIEW_TWIST,
+                                             self._on_preview_twist, interface.SENSOR_SUB_QOS)
+            self.create_decoded_subscription(AccelWithCovarianceStamped, interface.PREVIEW_ACCEL,
+                                             self._on_preview_accel, interface.SENSOR_SUB_QOS)
+            self.create_decoded_subscription(Float64, interface.CONFIDENCE, self._on_confidence,
+                                             interface.SENSOR_SUB_QOS)
         self.create_subscription(PoseStamped, interface.REFERENCE, self._on_reference,
                                  interface.COMMAND_QOS)
         if self.body_rates_topic:
-            self.create_subscription(Odometry, self.body_rates_topic, self._on_body_rates,
-                                     interface.SENSOR_QOS, fast=True)
+            self.create_decoded_subscription(Odometry, self.body_rates_topic, self._on_body_rates,
+                                             interface.SENSOR_SUB_QOS)
         if self.engagement == 'autopilot':
             self.create_subscription(Bool, interface.MAVLINK_ENGAGED, self._on_engaged,
                                      interface.LATCHED_QOS)
@@ -176,8 +194,8 @@ class MpcNode(DiagnosedNode):
                                              clock=self._steady, autostart=False)
         self._tick_timer = None
         if self.use_sim_time:
-            self.create_subscription(Clock, interface.CLOCK, self._on_clock,
-                                     interface.CLOCK_SUB_QOS, fast=True)
+            self.create_subscription(Clock, interface.CLOCK, self._on_clock,   # checked times
+                                     interface.CLOCK_SUB_QOS)
         else:
             self._tick_timer = self.create_timer(self.cfg.mpc.dt, self._on_timer)
         self._publish_config()
@@ -228,6 +246,8 @@ class MpcNode(DiagnosedNode):
                 self.lockstep_timeout = float(p.value)
             elif p.name == 'publish_status':
                 self.publish_status = bool(p.value)
+            elif p.name == 'prediction_period':
+                self.prediction_period = float(p.value)
 
     def _publish_config(self) -> None:
         doc = {'controller': to_dict(self.cfg), 'config_file': self.params.config_file,
@@ -271,24 +291,15 @@ class MpcNode(DiagnosedNode):
         self._platform_half(stamp_ns(msg.header.stamp), 1, msg)
 
     def _platform_half(self, key: int, index: int, msg) -> None:
-        pair = self._pending_platform.setdefault(key, [None, None])
-        pair[index] = msg
-        if pair[0] is None or pair[1] is None:
-            if len(self._pending_platform) > 16:
-                del self._pending_platform[min(self._pending_platform)]
-                self.unpaired += 1
-            return
-        del self._pending_platform[key]
-        for old in [k for k in self._pending_platform if k < key]:
-            del self._pending_platform[old]
-            self.unpaired += 1
-        self._on_estimate(estimate_from_msgs(pair[0], pair[1], self.confidence))
+        pair = self.platform_halves.add(key, index, msg)
+        if pair is not None:
+            self._on_estimate(estimate_from_msgs(*pair, self.confidence))
 
     def _on_estimate(self, est: PlatformEstimate) -> None:
-        if self.plat_time.observe(self.plat_in.last is not None and est.t <= self.plat_in.last):
+        order = self.plat_order.accept(est.t) if estimate_is_valid(est) else REFUSED
+        if order == REBASED:
             self._restart('platform-estimate time went back for good')
-        last = self.plat_in.last
-        if not estimate_is_valid(est) or (last is not None and est.t <= last):
+        elif order == REFUSED:
             self.plat_in.drop()
             self.get_logger().warning('dropped a non-finite or out-of-order platform estimate',
                                       throttle_duration_sec=5.0)
@@ -359,7 +370,7 @@ class MpcNode(DiagnosedNode):
         self._build(self.cfg)
         self.rel_in.reset()
         self.plat_in.reset()
-        self._pending_platform.clear()
+        self.platform_halves.clear()
         self._pending = None
         self._last_k = None
         self._wait_timer.cancel()
@@ -412,7 +423,12 @@ class MpcNode(DiagnosedNode):
         ctrl = self.controller
         sp = self.supervisor.step(t)
         if not finite(sp.thrust, sp.rates_A):     # never expected: the core guarantees it
-            sp = ctrl.mapper.hold(t, 9.80665)
+            sp = ctrl.mapper.hold(t, GRAVITY)
+        if self.pub_attitude is not None and sp.R_A_Ad is not None:
+            m = self._attitude_msg
+            m.header.stamp = sec_to_stamp(t)
+            set_quat(m.quaternion, rot_to_quat(sp.R_A_Ad))
+            self.pub_attitude.publish(m)
         self._setpoint_msg = setpoint_to_msg(sp, self.body_frame_id, self._setpoint_msg)
         self.pub_setpoint.publish(self._setpoint_msg)
         wall = time.monotonic()
@@ -441,7 +457,29 @@ class MpcNode(DiagnosedNode):
                        'platform estimate received: full non-inertial model')
         if self.publish_status and self.pub_status.get_subscription_count():
             self._publish_status(t, sp, 1e3 * (wall - self._pending_wall))
+        due = self._next_prediction
+        if (self.prediction_period > 0.0 and not due - 2 * self.prediction_period < t < due
+                and rep.solution is not None and self.pub_prediction.get_subscription_count()):
+            self._next_prediction = t + self.prediction_period
+            self.pub_prediction.publish(self._prediction(t, rep.solution))
         ctrl.prepare()       # the next step's QP, now that the setpoint is out
+
+    def _prediction(self, t: float, sol) -> Path:
+        """The step's predicted positions p_G_A at t + dt, t + 2 dt, ... as a Path in G."""
+        msg = Path()
+        msg.header.stamp = sec_to_stamp(t)
+        msg.header.frame_id = self.frame_id
+        dt = self.cfg.mpc.dt
+        poses = []
+        for j, p in enumerate(sol.x_pred[:, :3].tolist(), start=1):
+            pose = PoseStamped()
+            pose.header.stamp = sec_to_stamp(t + j * dt)
+            pose.header.frame_id = self.frame_id
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = p
+            pose.pose.orientation.w = 1.0
+            poses.append(pose)
+        msg.poses = poses
+        return msg
 
     def _publish_status(self, t: float, sp, wait_ms: float) -> None:
         rep = self.supervisor.report
@@ -449,22 +487,19 @@ class MpcNode(DiagnosedNode):
         values = {'mode': rep.mode, 'phase': rep.phase, 'compute_ms': rep.compute_ms,
                   'prepare_ms': rep.prepare_ms, 'latency_ms': wait_ms,
                   'thrust': sp.thrust, 'saturated': rep.saturated, 'tighten': rep.tighten}
-        values.update({f'rates_{a}': float(v) for a, v in zip('pqr', sp.rates_A, strict=True)})
-        values.update({f'u_G_{a}': float(v) for a, v in zip('xyz', rep.u_G, strict=True)})
-        values.update({f'd_G_{a}': float(v) for a, v in zip('xyz', rep.d_G, strict=True)})
+        values.update(zip(_RATE_KEYS, sp.rates_A.tolist(), strict=True))
+        values.update(zip(_U_KEYS, rep.u_G.tolist(), strict=True))
+        values.update(zip(_D_KEYS, rep.d_G.tolist(), strict=True))
         if sol is not None:
             values.update({'solve_ms': sol.solve_ms, 'iterations': sol.iterations,
                            'status': sol.status, 'fallback': sol.fallback})
         if wts is not None:
             values.update({'eta': wts.eta, 'beta_comp': wts.beta_comp})
-            values.update({f'q_pos_{a}': float(v) for a, v in zip('xyz', wts.q_pos, strict=True)})
-            values.update({f'r_{a}': float(v) for a, v in zip('xyz', wts.r, strict=True)})
-        msg = DiagnosticArray()
-        msg.header.stamp = sec_to_stamp(t)
-        msg.header.frame_id = self.frame_id
+            q_pos, r = np.asarray(wts.q_pos, dtype=float), np.asarray(wts.r, dtype=float)
+            values.update(zip(_Q_POS_KEYS, q_pos.tolist(), strict=True))
+            values.update(zip(_R_KEYS, r.tolist(), strict=True))
         level = OK if rep.mode == 'mpc' else WARN
-        msg.status = [diagnostic_status(self, level, rep.mode, values, name='mpc_step')]
-        self.pub_status.publish(msg)
+        self.pub_status.publish(self._step_status.fill(sec_to_stamp(t), level, rep.mode, values))
 
     # -- diagnostics ----------------------------------------------------------------------
     def diagnostics(self):
@@ -498,7 +533,7 @@ class MpcNode(DiagnosedNode):
             'rejected relative states': self.rel_in.dropped,
             'relative states in a wrong frame': self.wrong_frame,
             'rejected platform estimates': self.plat_in.dropped,
-            'unpaired platform halves': self.unpaired,
+            'unpaired platform halves': self.platform_halves.unpaired,
             'references accepted / ignored': f'{self.ref_accepted} / {self.ref_dropped}',
             'actuation delay ms': 1e3 * self.controller.actuation_delay,
             'yaw actuation delay ms': 1e3 * (self.controller.yaw_actuation.delay or 0.0)

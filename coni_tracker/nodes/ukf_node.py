@@ -4,13 +4,13 @@ Subscribes the preprocessor's pair /ugv/platform/measured/{imu,accel} (paired by
 Publishes:
   /ugv/platform/estimate/{twist,accel}  x_{k|k}, P_{k|k} after each filter update (stamp: the
                                         filter time; only when someone subscribes): once per
-                                        control tick with ukf.update_on_ticks (the mean of
-                                        the tick's measurements, at their mean time), else
-                                        per accepted measurement;
+                                        control tick (the mean of the tick's measurements, at
+                                        their mean time), or with the lever arm in the UKF
+                                        (preprocess.lever_arm_in: ukf) per accepted
+                                        measurement;
   /ugv/platform/preview/{twist,accel}   the smoothed N_LA-step preview (eq. 2.10) the MPC
                                         uses (stamp: the previewed time t + N_LA dt), for the
-                                        last measurement at or before each control tick
-                                        (`preview_on_ticks`, else for every measurement);
+                                        last measurement at or before each control tick;
   /ugv/platform/confidence              c_ukf (eq. 2.11), std_msgs/Float64, with the preview.
 In a composed process the measurement comes from the preprocessor node and the preview goes
 to the MPC node in-process (`LocalLinks`: the objects themselves); the preview topics are
@@ -28,18 +28,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.base import (
-    OK,
-    WARN,
-    ConfigParameters,
-    DiagnosedNode,
-    InputMonitor,
-    TimeBaseWatch,
-    declare,
-    refuse_changes,
-    run,
-    subscribed,
-)
+from coni_tracker.nodes.base import DiagnosedNode
 from coni_tracker.nodes.conversions import (
     estimate_is_valid,
     estimate_to_msgs,
@@ -47,12 +36,15 @@ from coni_tracker.nodes.conversions import (
     measurement_from_msgs,
     stamp_ns,
 )
+from coni_tracker.nodes.diagnostics import OK, WARN
+from coni_tracker.nodes.links import subscribed
+from coni_tracker.nodes.monitors import HalfPairs, InputMonitor
+from coni_tracker.nodes.params import ConfigParameters, declare, refuse_changes
+from coni_tracker.nodes.process import run
 from coni_tracker.platform import PlatformPipeline
+from coni_tracker.stamps import REBASED, REFUSED, StampOrder
 from coni_tracker.types import PlatformMeasurement
 from coni_tracker.ukf import closes_tick
-
-MAX_PENDING = 16
-"""Unpaired half-measurements kept while waiting for the other half (then dropped)."""
 
 
 class UkfNode(DiagnosedNode):
@@ -67,37 +59,32 @@ class UkfNode(DiagnosedNode):
         stale = declare(self, 'stale_timeout', 0.05,
                         'measurements older than this are reported stale',
                         lo=0.001, hi=10.0, unit='s')
-        self.preview_on_ticks = declare(
-            self, 'preview_on_ticks', True,
-            'publish the preview only for the last measurement at or before each control tick '
-            'k * mpc.dt (what the MPC uses, as in-process); false: for every measurement')
         self.add_on_set_parameters_callback(refuse_changes(['frame_id']))
         self._build(self.params.cfg)
         self.meas_in = InputMonitor('measurement', stale)
-        self.time_base = TimeBaseWatch()
-        self.unpaired = 0
+        self.order = StampOrder()          # the measurements' time order
         self.published = 0
-        self._pending: dict[int, list] = {}
+        self.halves = HalfPairs()          # /measured/imu + /measured/accel of one sample
         self._out = {}                  # publisher -> its (twist, accel) pair, reused
         self.pub_est_twist = self.create_publisher(
-            TwistWithCovarianceStamped, interface.ESTIMATE_TWIST, interface.SENSOR_QOS)
+            TwistWithCovarianceStamped, interface.ESTIMATE_TWIST, interface.SENSOR_PUB_QOS)
         self.pub_est_accel = self.create_publisher(
-            AccelWithCovarianceStamped, interface.ESTIMATE_ACCEL, interface.SENSOR_QOS)
-        self.pub_prev_twist = self.create_publisher(
-            TwistWithCovarianceStamped, interface.PREVIEW_TWIST, interface.SENSOR_QOS)
-        self.pub_prev_accel = self.create_publisher(
-            AccelWithCovarianceStamped, interface.PREVIEW_ACCEL, interface.SENSOR_QOS)
-        self.pub_conf = self.create_publisher(Float64, interface.CONFIDENCE, interface.SENSOR_QOS)
+            AccelWithCovarianceStamped, interface.ESTIMATE_ACCEL, interface.SENSOR_PUB_QOS)
+        self.pub_prev_twist = self.create_linked_publisher(
+            TwistWithCovarianceStamped, interface.PREVIEW_TWIST, interface.SENSOR_PUB_QOS)
+        self.pub_prev_accel = self.create_linked_publisher(
+            AccelWithCovarianceStamped, interface.PREVIEW_ACCEL, interface.SENSOR_PUB_QOS)
+        self.pub_conf = self.create_linked_publisher(Float64, interface.CONFIDENCE,
+                                                     interface.SENSOR_PUB_QOS)
         if not self.link_in('measurement', self._on_measurement):
-            self.create_subscription(Imu, interface.MEASURED_IMU, self._on_imu,
-                                     interface.SENSOR_QOS, fast=True)
-            self.create_subscription(AccelStamped, interface.MEASURED_ACCEL, self._on_accel,
-                                     interface.SENSOR_QOS, fast=True)
+            self.create_decoded_subscription(Imu, interface.MEASURED_IMU, self._on_imu,
+                                             interface.SENSOR_SUB_QOS)
+            self.create_decoded_subscription(AccelStamped, interface.MEASURED_ACCEL, self._on_accel,
+                                             interface.SENSOR_SUB_QOS)
 
     def _build(self, cfg) -> None:
         self.cfg = cfg
         self.pipeline = PlatformPipeline(cfg)
-        self._last_t: float | None = None
         if hasattr(self, 'meas_in'):
             self.meas_in.reset()
 
@@ -113,27 +100,18 @@ class UkfNode(DiagnosedNode):
         self._half(stamp_ns(msg.header.stamp), 1, msg)
 
     def _half(self, key: int, index: int, msg) -> None:
-        pair = self._pending.setdefault(key, [None, None])
-        pair[index] = msg
-        if pair[0] is not None and pair[1] is not None:
-            del self._pending[key]
-            for old in [k for k in self._pending if k < key]:   # the other half was lost
-                del self._pending[old]
-                self.unpaired += 1
-            self._on_measurement(measurement_from_msgs(pair[0], pair[1], self.cfg.preprocess))
-        elif len(self._pending) > MAX_PENDING:
-            del self._pending[min(self._pending)]
-            self.unpaired += 1
+        pair = self.halves.add(key, index, msg)
+        if pair is not None:
+            self._on_measurement(measurement_from_msgs(*pair))
 
     # -- filter ---------------------------------------------------------------------------
     def _on_measurement(self, meas: PlatformMeasurement) -> None:
         vals = (meas.t, meas.omega_G, meas.alpha_G, meas.a_app_G, meas.f_imu_G)
-        backwards = self._last_t is not None and meas.t <= self._last_t
-        if self.time_base.observe(backwards):
+        order = self.order.accept(meas.t) if finite(*vals) else REFUSED
+        if order == REBASED:
             self.get_logger().warning('measurement time went back for good: filter restarted')
             self._build(self.cfg)
-            backwards = False
-        if not finite(*vals) or backwards:
+        elif order == REFUSED:
             self.meas_in.drop()
             self.get_logger().warning('dropped a non-finite or out-of-order measurement',
                                       throttle_duration_sec=5.0)
@@ -144,12 +122,11 @@ class UkfNode(DiagnosedNode):
         if ukf is not None and ukf.updates == updates[0]:   # refused by the filter
             self.meas_in.drop()
             return
-        self._last_t = meas.t
         self.meas_in.accept(meas.t)
         if ukf is not None and ukf.filter_updates == updates[1]:   # batched for the tick
             return
         # the preview's smoothing runs at the rate preview() is called: only when published
-        publish_preview = not self.preview_on_ticks or self._serves_tick(meas.t)
+        publish_preview = self._serves_tick(meas.t)
         preview = self.pipeline.estimate() if publish_preview or ukf is None else None
         # x_{k|k} only for a subscriber: nobody else reads it
         wanted = subscribed(self.pub_est_twist, self.pub_est_accel)
@@ -182,8 +159,8 @@ class UkfNode(DiagnosedNode):
         now = self.now()
         ukf = self.pipeline.ukf
         values = self.meas_in.window(now)
-        values['unpaired halves'] = self.unpaired
-        values['time-base restarts'] = self.time_base.restarts
+        values['unpaired halves'] = self.halves.unpaired
+        values['time-base restarts'] = self.order.rebased
         values['published'] = self.published
         values['variant'] = self.cfg.variant
         if ukf is not None:

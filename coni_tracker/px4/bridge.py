@@ -8,7 +8,10 @@ Out: a HEARTBEAT every `heartbeat_period` (MAV_TYPE_ONBOARD_CONTROLLER) and one
 SET_ATTITUDE_TARGET per valid setpoint: type_mask ATTITUDE_IGNORE (128), identity quaternion
 in the ignored field, body rates FLU -> FRD (p, -q, -r), normalized thrust from the
 `ThrustModel`, time_boot_ms = the setpoint's stamp in ms (PX4 does not use it; the simulator's
-PX4 stand-in paces its lockstep with it). In: HEARTBEAT (mode, armed, link liveness),
+PX4 stand-in paces its lockstep with it). With `setpoint_mode` attitude, a setpoint that
+carries an attitude target R_A_Ad (relative to the UAV's attitude) goes as the quaternion
+q_NED_FRD(autopilot attitude) * R_A_Ad (in FRD) with type_mask BODY_RATES_IGNORE (7) and
+the same thrust: the autopilot closes the attitude loop. In: HEARTBEAT (mode, armed, link liveness),
 ODOMETRY (or, from an autopilot without it, LOCAL_POSITION_NED with the latest
 ATTITUDE_QUATERNION), EXTENDED_SYS_STATE (landed), COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER). The
 telemetry it needs it asks for (`stream_rates`, MAV_CMD_SET_MESSAGE_INTERVAL), again while the
@@ -19,6 +22,10 @@ on arrival (it carries no time): `truth`. Vehicle states carry their sample time
 clock, from the autopilot's stamps: `AutopilotClock` maps them onto the `wall` clock (steady,
 so the mapping's drift model holds), and a sample's time on the `now` clock is `now` less its
 age on `wall`. Their age is measured, not assumed.
+
+The link (`link.connect`): over UDP, each datagram is parsed on its own, and the link locks
+onto the address of the autopilot's first HEARTBEAT (sending only there, dropping and counting
+datagrams from elsewhere) until the link is lost; serial and TCP links are pymavlink's.
 
 Two injected time bases: `now` is the node's clock (simulated time under use_sim_time), on which
 the setpoint stream lives (watchdog, stream duration before OFFBOARD, state stamps); `wall` is a
@@ -34,8 +41,15 @@ from typing import ClassVar
 
 import numpy as np
 
-from coni_tracker.frames import GRAVITY, quat_to_rot, rot_to_rpy
-from coni_tracker.px4 import mav
+from coni_tracker.frames import (
+    GRAVITY,
+    quat_multiply,
+    quat_normalize,
+    quat_to_rot,
+    rot_to_quat,
+    rot_to_rpy,
+)
+from coni_tracker.px4 import link, mav
 from coni_tracker.px4.clock import AutopilotClock
 from coni_tracker.px4.config import BridgeConfig, parse_stream_rates
 from coni_tracker.px4.geo import local_ned
@@ -44,7 +58,12 @@ from coni_tracker.px4.thrust import ThrustModel
 mavlink = mav.mavlink
 
 ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE   # 128
+BODY_RATES_IGNORE = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                     | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                     | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)   # 7
 IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
+_FRD_CONJUGATE = np.array([[1.0, -1.0, -1.0], [-1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]])
+"""R_FRD_FLU R R_FRD_FLU (R_FRD_FLU = diag(1, -1, -1)) as an elementwise factor."""
 MAX_MESSAGES_PER_SPIN = 500
 HOVER_PARAM = 'MPC_THR_HOVER'
 WATCHDOG_LOG_PERIOD = 5.0   # s (node clock), least time between two watchdog log lines
@@ -106,13 +125,18 @@ class PendingCommand:
 class BridgeStats:
     setpoints_in: int = 0
     forwarded: int = 0
+    attitude_targets: int = 0             # of those, sent as an attitude target
     invalid: int = 0
+    invalid_attitude: int = 0             # an attitude target that is no rotation: rates sent
     not_forwarded: int = 0                # valid but no link (or watchdog stop) at the time
     throttle_clipped: int = 0
     descend_sent: int = 0
     messages_in: int = 0
     foreign: int = 0
     bad_messages: int = 0                 # CRC, framing or signature errors
+    foreign_address: int = 0              # UDP datagrams from another address than the
+                                          # autopilot's, dropped unparsed
+    send_errors: int = 0                  # UDP datagrams the socket refused to send
     link_losses: int = 0
     watchdog_trips: int = 0
     commands_sent: int = 0
@@ -125,12 +149,13 @@ class Px4Bridge:
     """One MAVLink link to one PX4 autopilot (see the module docstring)."""
 
     def __init__(self, cfg: BridgeConfig, conn=None, log=None, signing_key: bytes | None = None):
-        """`conn`: an open pymavlink connection (default: `mav.connect(cfg.url, ...)`);
+        """`conn`: an open pymavlink connection (default: `link.connect(cfg.url, ...)`);
         `log(level, text)` with level 'info' | 'warn' | 'error'; `signing_key`: the key bytes
         (the node reads `cfg.signing_key_file`)."""
         self.cfg = cfg
-        self.conn = conn if conn is not None else mav.connect(
+        self.conn = conn if conn is not None else link.connect(
             cfg.url, cfg.source_system, cfg.source_component)
+        self._udp = self.conn if isinstance(self.conn, link.UdpLink) else None
         self._log = log or (lambda level, text: None)
         self.signing = signing_key is not None
         if signing_key is not None:
@@ -152,6 +177,7 @@ class Px4Bridge:
         self._next_param_request = -math.inf
         self._stream_start: float | None = None
         self._last_valid: float | None = None
+        self._last_spin: float | None = None
         self._descend_until = 0.0
         self._watchdog_logged = -math.inf
         self._watchdog_muted = 0
@@ -179,11 +205,13 @@ class Px4Bridge:
 
     # -- setpoints ---------------------------------------------------------------------------
     def forward(self, now: float, stamp: float, thrust: float, rates_A,
-                received: float | None = None) -> bool:
+                received: float | None = None, R_A_Ad=None) -> bool:
         """Validate, convert and send one setpoint at once; False if it was not sent.
 
         `received`: time.perf_counter() when the setpoint arrived (start of the latency
-        measurement; default: now). Plain floats on this path: it runs cold at 100 Hz.
+        measurement; default: now). `R_A_Ad`: the setpoint's attitude target relative to the
+        UAV's attitude (FLU, 3x3), used with `setpoint_mode` attitude. Plain floats on this
+        path: it runs cold at 100 Hz.
         """
         t0 = time.perf_counter() if received is None else received
         s = self.stats
@@ -208,7 +236,13 @@ class Px4Bridge:
         if self.link != 'up':
             s.not_forwarded += 1
             return False
-        self._send_rates(stamp, self.throttle(thrust), (p, -q, -r))   # FLU -> FRD
+        q_target = (self._attitude_target(now, R_A_Ad)
+                    if self.cfg.setpoint_mode == 'attitude' and R_A_Ad is not None else None)
+        if q_target is not None:
+            self._send_attitude(stamp, self.throttle(thrust), q_target)
+            s.attitude_targets += 1
+        else:
+            self._send_rates(stamp, self.throttle(thrust), (p, -q, -r))   # FLU -> FRD
         s.forwarded += 1
         s.latency_ms.append((time.perf_counter() - t0) * 1e3)
         return True
@@ -228,13 +262,43 @@ class Px4Bridge:
             IDENTITY_Q, float(rates_FRD[0]), float(rates_FRD[1]), float(rates_FRD[2]),
             float(throttle))
 
+    def _attitude_target(self, now: float, R_A_Ad) -> tuple | None:
+        """q_NED_FRD of the target: the autopilot's attitude times R_A_Ad in FRD (FRD = FLU
+        with y, z negated: R_FRD_FLU R_A_Ad R_FRD_FLU); None without a recent autopilot
+        attitude, or (counted) when R_A_Ad is no rotation."""
+        v = self.vehicle
+        if v.q_NED_FRD is None or v.attitude_t is None or \
+                now - v.attitude_t > self.cfg.attitude_max_age:
+            return None
+        R = np.asarray(R_A_Ad, dtype=float)
+        if R.shape != (3, 3) or not np.all(np.isfinite(R)) or \
+                not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
+            self.stats.invalid_attitude += 1
+            return None
+        R_frd = R * _FRD_CONJUGATE
+        q = quat_normalize(quat_multiply(v.q_NED_FRD, rot_to_quat(R_frd)))
+        return tuple(float(c) for c in (q if q[0] >= 0.0 else -q))
+
+    def _send_attitude(self, stamp: float, throttle: float, q_NED_FRD) -> None:
+        ms = round(stamp * 1e3) % 2 ** 32 if stamp >= 0.0 else self._last_stamp_ms
+        self._last_stamp_ms = ms
+        self.conn.mav.set_attitude_target_send(
+            ms, self.cfg.target_system, self.cfg.target_component, BODY_RATES_IGNORE,
+            q_NED_FRD, 0.0, 0.0, 0.0, float(throttle))
+
     # -- the periodic part -------------------------------------------------------------------
     def spin_once(self, now: float, wall: float | None = None) -> None:
         """Read what arrived, send the heartbeat, run link, watchdog and engage logic.
 
-        `wall` defaults to `now` (one clock for both).
+        `wall` defaults to `now` (one clock for both). A call more than half the setpoint
+        timeout after the previous one finds this process stalled, not the controller: the
+        setpoints that arrived meanwhile still wait in its queue, so the watchdog waits for
+        the next call.
         """
         wall = now if wall is None else wall
+        stalled = (self._last_spin is not None
+                   and now - self._last_spin > 0.5 * self.cfg.setpoint_timeout)
+        self._last_spin = now
         self._read(now, wall)
         if wall >= self._next_heartbeat:
             self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
@@ -242,7 +306,8 @@ class Px4Bridge:
                                          mavlink.MAV_STATE_ACTIVE)
             self._next_heartbeat = wall + self.cfg.heartbeat_period
         self._check_link(wall)
-        self._run_watchdog(now)
+        if not stalled:
+            self._run_watchdog(now)
         if self.link == 'up':
             self._request_hover_param(wall)
             self._check_streams(wall)
@@ -258,7 +323,7 @@ class Px4Bridge:
                 self.stats.bad_messages += 1
                 continue
             if msg is None:
-                return
+                break
             kind = msg.get_type()
             if kind == 'BAD_DATA':
                 self.stats.bad_messages += 1
@@ -274,6 +339,18 @@ class Px4Bridge:
             handler = self._HANDLERS.get(kind)
             if handler is not None:
                 handler(self, now, wall, msg)
+        if self._udp is not None:
+            self.stats.foreign_address = self._udp.foreign_datagrams
+            self.stats.send_errors = self._udp.send_errors
+
+    @property
+    def autopilot_address(self) -> str:
+        """Where the link talks to: HOST:PORT of a UDP link ('any' until the autopilot's
+        HEARTBEAT locks it), else the URL (a serial or TCP link has one peer)."""
+        if self._udp is None:
+            return self.cfg.url
+        peer = self._udp.peer
+        return 'any' if peer is None else f'{peer[0]}:{peer[1]}'
 
     def _on_heartbeat(self, now: float, wall: float, m) -> None:
         if m.autopilot == mavlink.MAV_AUTOPILOT_INVALID or m.type in (
@@ -282,8 +359,11 @@ class Px4Bridge:
         v = self.vehicle
         mode, armed = mav.px4_mode_name(m.custom_mode), mav.is_armed(m.base_mode)
         if self.link != 'up':
+            if self._udp is not None:
+                self._udp.lock(self._udp.last_address)
             self._log('info', f'autopilot {m.get_srcSystem()}/{m.get_srcComponent()} '
-                              f'connected: {mode}, {"armed" if armed else "disarmed"}')
+                              f'connected at {self.autopilot_address}: {mode}, '
+                              f'{"armed" if armed else "disarmed"}')
             self.link = 'up'
         elif mode != v.mode or armed != v.armed:
             self._log('info', f'autopilot: {v.mode} -> {mode}, '
@@ -449,7 +529,10 @@ class Px4Bridge:
             self.link = 'lost'
             self.stats.link_losses += 1
             self._log('warn', f'link lost: no autopilot HEARTBEAT for '
-                              f'{wall - v.heartbeat_t:.1f} s; state reset, waiting for it')
+                              f'{wall - v.heartbeat_t:.1f} s from {self.autopilot_address}; '
+                              'state reset, waiting for it at any address')
+            if self._udp is not None:
+                self._udp.release()
             self.vehicle = VehicleState()
             self.pending = None
             self.hover_from_autopilot = None

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from coni_tracker.params import param
 
 WATCHDOG_ACTIONS = ('stop', 'descend')
+SETPOINT_MODES = ('rates', 'attitude')
 HOVER_SOURCES = ('parameter', 'autopilot')
 
 
@@ -14,7 +15,8 @@ class BridgeConfig:
     """The link to PX4, the thrust model, the setpoint watchdog and automatic engagement."""
     url: str = param('udpin:127.0.0.1:14540',
                      doc='pymavlink connection string: udpin:HOST:PORT (PX4 SITL offboard '
-                         'link), udpout:, tcp:, or a serial device as DEVICE,BAUD')
+                         'link; locks onto the autopilot\'s address at its first HEARTBEAT), '
+                         'udpout:, tcp:, or a serial device as DEVICE,BAUD')
     source_system: int = param(1, 1, 255, doc='our MAVLink system id (the vehicle\'s, as '
                                               'for an onboard computer)')
     source_component: int = param(191, 1, 255, doc='our component id (191: '
@@ -41,6 +43,14 @@ class BridgeConfig:
                                            'MPC_THR_HOVER (PARAM_REQUEST_READ) and use it')
     throttle_min: float = param(0.0, 0.0, 1.0, '', 'lowest normalized thrust sent')
     throttle_max: float = param(1.0, 0.0, 1.0, '', 'highest normalized thrust sent')
+    setpoint_mode: str = param(
+        'rates', choices=SETPOINT_MODES,
+        doc='rates: body rates + thrust (our attitude loop); attitude: the attitude target + '
+            'thrust (the autopilot closes the attitude loop at its own rate on its own '
+            'attitude), from the setpoint\'s /uav/cmd/attitude of the same stamp and the '
+            'autopilot\'s attitude; a setpoint without one (hold, take-off) goes as rates')
+    attitude_max_age: float = param(0.1, 0.005, 1.0, 's', 'attitude mode: the autopilot '
+                                                         'attitude older than this: send rates')
     rate_limit: float = param(10.0, 0.1, 50.0, 'rad/s', 'a setpoint with a body rate beyond '
                                                        'this is invalid (dropped, counted)')
     thrust_limit: float = param(60.0, 1.0, 500.0, 'm/s^2', 'a setpoint with thrust outside '
@@ -111,4 +121,5 @@ def parse_stream_rates(entries) -> dict[str, float]:
     return out
 
 
-__all__ = ['HOVER_SOURCES', 'WATCHDOG_ACTIONS', 'BridgeConfig', 'parse_stream_rates']
+__all__ = ['HOVER_SOURCES', 'SETPOINT_MODES', 'WATCHDOG_ACTIONS', 'BridgeConfig',
+           'parse_stream_rates']

@@ -7,6 +7,10 @@ simulator's world-frame truth (/sim/ugv/odom, /sim/uav/odom, /sim/ugv/accel) and
 per-step status (/uav/mpc/status) at each control step t_k; the scenario (/sim/scenario) gives
 the event times, the controller config (/uav/mpc/config) the reference and the tilt limit.
 Runs without ROS: the bag is read with `rosbags`. The last stdout line is the metrics JSON.
+
+A bag whose recorder was killed (an MCAP file without summary, or no metadata.yaml) is first
+repaired in place as `ros2 bag reindex` does (coni_tracker.tools.reindex; one line on stderr
+says what was kept and where the original is); `--reindex` only repairs.
 """
 from __future__ import annotations
 
@@ -23,30 +27,50 @@ from coni_tracker.config import ControllerConfig
 from coni_tracker.metrics import tracking_metrics
 from coni_tracker.nodes import conversions as cv
 from coni_tracker.params import load
+from coni_tracker.tools.reindex import needs_reindex, reindex
+from coni_tracker.topics import (
+    DIAGNOSTICS,
+    MPC_CONFIG,
+    MPC_STATUS,
+    PREVIEW_ACCEL,
+    PREVIEW_TWIST,
+    REFERENCE,
+    RELATIVE_ODOM,
+    SIM_SCENARIO,
+    SIM_UAV_ODOM,
+    SIM_UGV_ACCEL,
+    SIM_UGV_ODOM,
+    absolute,
+)
 
 TOPICS = {
-    'ugv': '/sim/ugv/odom', 'uav': '/sim/uav/odom', 'ugv_accel': '/sim/ugv/accel',
-    'status': '/uav/mpc/status', 'scenario': '/sim/scenario', 'config': '/uav/mpc/config',
-    'preview_twist': '/ugv/platform/preview/twist', 'preview_accel': '/ugv/platform/preview/accel',
-    'relative': '/uav/relative/odom', 'reference': '/uav/reference', 'diagnostics': '/diagnostics',
+    'ugv': SIM_UGV_ODOM, 'uav': SIM_UAV_ODOM, 'ugv_accel': SIM_UGV_ACCEL,
+    'status': MPC_STATUS, 'scenario': SIM_SCENARIO, 'config': MPC_CONFIG,
+    'preview_twist': PREVIEW_TWIST, 'preview_accel': PREVIEW_ACCEL,
+    'relative': RELATIVE_ODOM, 'reference': REFERENCE,
+    'diagnostics': DIAGNOSTICS,
 }
-"""What the analysis reads (the names of `coni_tracker.nodes.interface`, kept ROS-free here)."""
+"""What the analysis reads: names of `coni_tracker.topics`, a UAV stack's relative to its
+namespace, the shared ones global."""
 
 TILT_MARGIN = 0.02  # rad, as sim_bridge.closed_loop
 
 
-def read_bag(path, topics=None, log_times: bool = False) -> dict[str, list]:
-    """{topic: [deserialised message, ...]} of `topics` (default: the analysed ones), in log
-    order; with `log_times`, [(log time [s], message), ...]."""
+def read_bag(path, topics=None, log_times: bool = False, namespace: str = '') -> dict[str, list]:
+    """{topic: [deserialised message, ...]} of `topics` (names of `coni_tracker.topics`;
+    default: the analysed ones), keyed by those names, in log order; with `log_times`,
+    [(log time [s], message), ...]. `namespace`: the stack ran under it (its relative names
+    are read from there, the global ones as they are)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
-    wanted = set(TOPICS.values() if topics is None else topics)
+    ns = '/' + namespace.strip('/')
+    wanted = {absolute(t, ns): t for t in (TOPICS.values() if topics is None else topics)}
     out: dict[str, list] = defaultdict(list)
     with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         conns = [c for c in reader.connections if c.topic in wanted]
         for conn, t_log, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
-            out[conn.topic].append((1e-9 * t_log, msg) if log_times else msg)
+            out[wanted[conn.topic]].append((1e-9 * t_log, msg) if log_times else msg)
     return out
 
 
@@ -181,8 +205,8 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
         'mode_fraction': {m: float(np.mean(modes == m)) for m in ('mpc', 'static_gravity',
                                                                   'hold')},
         'rejected_messages': _rejected(msgs.get(TOPICS['diagnostics'], [])),
-        'warnings': run_warnings(len(steps), n, msgs.get(TOPICS['diagnostics'], []),
-                                 scenario.duration),
+        'warnings': _warnings(len(steps), n, max(ugv) + 1, msgs.get(TOPICS['diagnostics'], []),
+                              dt),
         'scenario': scenario.name, 'variant': cfg.variant, 'seed': scenario.seed,
         'noise_scale': scenario.noise.scale,
     })
@@ -211,6 +235,18 @@ MIN_TICK_FRACTION = 0.99
 MAX_LATE_FRACTION = 0.01
 """... as it is when more than this fraction of the ticks were missed or taken late, or the
 simulator lost more than this fraction of the run's time against the wall clock."""
+
+
+def _warnings(steps: int, steps_expected: int, steps_recorded: int, diagnostics,
+              dt: float) -> list[str]:
+    """`run_warnings` over the `steps_recorded` control steps the bag holds truth for, and
+    a warning first if that is fewer than the run's (a recording cut short, e.g. killed)."""
+    recorded = min(steps_expected, steps_recorded)
+    out = run_warnings(steps, recorded, diagnostics, recorded * dt)
+    if recorded < steps_expected:
+        out.insert(0, f'the bag ends {recorded * dt:.2f} s into the {steps_expected * dt:g} s '
+                      'run (the recording stopped early)')
+    return out
 
 
 def run_warnings(steps: int, steps_expected: int, diagnostics, duration: float = 0.0
@@ -267,9 +303,18 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog='coni-tracker-analyze', description=__doc__.splitlines()[0])
     p.add_argument('bag', type=Path, help='rosbag2 directory (metadata.yaml + storage files)')
     p.add_argument('--out', type=Path, help='write metrics.json, series.npz and PNG plots here')
+    p.add_argument('--reindex', action='store_true',
+                   help='only rebuild the bag from its MCAP records (as `ros2 bag reindex`), '
+                        'the original file kept as NAME.mcap.orig')
+    p.add_argument('--namespace', default='', metavar='NS',
+                   help='the namespace the UAV stack ran under (its topics /NS/uav/...)')
     args = p.parse_args(argv)
     try:
-        series, metrics, info = analyze(read_bag(args.bag))
+        if args.reindex or needs_reindex(args.bag):
+            print(f'coni-tracker-analyze: {reindex(args.bag).describe()}', file=sys.stderr)
+        if args.reindex:
+            return 0
+        series, metrics, info = analyze(read_bag(args.bag, namespace=args.namespace))
     except Exception as exc:  # any unreadable or unsuitable bag: one clear line, no traceback
         print(f'coni-tracker-analyze: error: {args.bag}: {exc}', file=sys.stderr)
         return 2

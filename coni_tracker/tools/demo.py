@@ -31,19 +31,26 @@ import shutil
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
 from coni_tracker.nodes import interface
 from coni_tracker.params import ConfigError
-from coni_tracker.tools.launcher import ONBOARD, ProcessGroup
+from coni_tracker.tools.launcher import COMPOSED, ONBOARD, ProcessGroup, start_onboard
 
-COMPOSED = 'onboard'
-"""Process name of the three onboard nodes in one process (its log: logs/onboard.log)."""
+if TYPE_CHECKING:
+    from sim_bridge.scenario import Scenario
 
 FLIGHT_NICE = -10
-"""Scheduling priority (nice) of the onboard process(es) and the bridge against an autopilot."""
+"""Scheduling priority (nice) of the processes of a flight against an autopilot (the onboard
+process(es), the bridge, the simulated UGV and its sensors): ahead of the recorder and of
+everything else the computer runs."""
+FLIGHT_RT_PRIORITY = 10
+"""SCHED_FIFO priority of the onboard and bridge callbacks against an autopilot (their
+--rt-priority): each tick runs the moment it is due, whatever else is ready to run."""
 PX4_CONFIG = 'px4.yaml'
 """The controller config (in the package's config/) of --mavlink runs without --config:
 PX4's rate limits, the actuation delay estimated online."""
@@ -54,9 +61,18 @@ ESTIMATION_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface
                      interface.CONFIDENCE)
 """The onboard nodes' intermediate outputs: one process publishes them only while another
 process subscribes (the recorder with --record all)."""
+VIEW_TOPICS = (interface.MPC_PREDICTION,)
+"""Live views, built only while subscribed: recorded with --record all."""
 FLIGHT_TOPICS = (interface.SETPOINT, interface.MPC_STATUS, interface.MPC_CONFIG)
 """Outputs of the onboard nodes the recorder must have subscribed before the simulator starts
 (with the estimation topics under --record all)."""
+
+
+def port_number(text: str) -> int:
+    value = int(text)
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f'{value} is not a port (0..65535)')
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -88,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--mavlink', metavar='URL',
                    help='fly the autopilot at URL (hybrid: only the UGV is simulated, real '
                         'time); PX4 SITL: udpin:127.0.0.1:14540')
+    p.add_argument('--setpoint-mode', choices=('rates', 'attitude'), default='rates',
+                   help='MAVLink: what the bridge sends, body rates + thrust (default) or the '
+                        'attitude target + thrust (the autopilot closes the attitude loop)')
     p.add_argument('--takeoff-time', type=float, default=8.0,
                    help='--mavlink: seconds at rest prepended to the scenario for the take-off')
     p.add_argument('--latency', type=float, metavar='S',
@@ -98,9 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
                         'composed_node --no-sim, the recommended onboard deployment)')
     p.add_argument('--record', choices=('all', 'flight'),
                    help='all: every topic (the estimation plots need the onboard nodes\' '
-                        'intermediate topics); flight: all but those (they are then not '
-                        'published at all: the onboard CPU of a deployment). Default: flight '
+                        'intermediate topics); flight: all but those and the predicted path '
+                        '(they are then not published at all: the onboard CPU of a '
+                        'deployment). Default: flight '
                         'with --mavlink, else all')
+    p.add_argument('--foxglove', type=port_number, metavar='PORT',
+                   help='serve a live view of the flight on ws://127.0.0.1:PORT for Foxglove '
+                        '(Open connection -> Foxglove WebSocket; 0: a free port, printed)')
     p.add_argument('--land-timeout', type=float, default=30.0,
                    help='--mavlink: wall seconds to wait for the disarm after the landing')
     return p
@@ -108,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def demo_params(scenario_arg: str, scenario, args) -> dict:
     """The ROS parameters of one demo run (the simulator's geometry for the controller)."""
-    from coni_tracker.tools.launcher import config_dir
+    from coni_tracker.paths import config_dir
     config = args.config or (config_dir() / PX4_CONFIG if args.mavlink else None)
     config_file = str(config.resolve()) if config else ''
     lockstep = args.mode == 'lockstep'
@@ -132,10 +155,12 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
             'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
     }
     if args.mavlink or args.uav_link == 'mavlink':
-        params['mpc']['ros__parameters'].update(engagement='autopilot',
-                                                body_rates_topic=interface.MAVLINK_ODOM)
+        params['mpc']['ros__parameters'].update(
+            engagement='autopilot', body_rates_topic=interface.MAVLINK_ODOM,
+            publish_attitude=args.setpoint_mode == 'attitude')
         from coni_tracker.px4.config import BridgeConfig
         bridge = {'use_sim_time': sim_time, 'auto_offboard': True, 'auto_arm': True,
+                  'setpoint_mode': args.setpoint_mode,
                   # a simulated autopilot's truth for the relative sensor (PX4 SITL SIH)
                   'stream_rates': [*BridgeConfig().stream_rates, 'HIL_STATE_QUATERNION:100']}
         sim = params['sim']['ros__parameters']
@@ -198,8 +223,40 @@ def _clean_bag_dir(bag: Path) -> None:
     shutil.rmtree(bag)
 
 
+@dataclass
+class Setup:
+    """What a demo run flies: its files, scenario and processes."""
+    out: Path
+    bag: Path
+    scenario: Scenario
+    params_path: Path
+    nodes: tuple[str, ...]
+
+
+@dataclass
+class Flight:
+    """How the processes ran: the recorder's counts, their exit codes, CPU shares and the log
+    tails of those that failed."""
+    status: str
+    codes: dict[str, int]
+    counts: dict[str, int]
+    cpu: dict[str, float]
+    domain: int
+    wall: float
+    tails: dict[str, str]
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    setup = prepare(args)
+    if isinstance(setup, int):
+        return setup
+    return report(args, setup, fly(args, setup))
+
+
+def prepare(args) -> Setup | int:
+    """Check the arguments, write DIR/params.yaml (and DIR/scenario.yaml with the take-off
+    against an autopilot); an exit code on bad arguments."""
     from sim_bridge.scenario import load_scenario
     try:
         if args.duration is not None and not args.duration > 0.0:
@@ -245,17 +302,22 @@ def main(argv=None) -> int:
     config_file = params['/**']['ros__parameters']['config_file']
     if config_file:
         print(f'coni-tracker-demo: controller config {config_file}', file=sys.stderr)
+    return Setup(out, bag, scenario, params_path, nodes)
 
+
+def fly(args, setup: Setup) -> Flight:
+    """Start the processes, record until the scenario (and against an autopilot, the landing)
+    ends, stop them; Ctrl-C, SIGTERM and a failed process end the run early (`status`)."""
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     domain = pick_domain(args.domain_id)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
 
     import rclpy
     from rosgraph_msgs.msg import Clock
-    from tqdm import tqdm
 
-    from coni_tracker.nodes.base import make_executor, spin_for
     from coni_tracker.nodes.conversions import stamp_to_sec
+    from coni_tracker.nodes.process import make_executor, spin_for
+    from coni_tracker.tools.progress import progress_bar
     from coni_tracker.tools.recorder import BagRecorder
 
     def on_signal(signum, frame):
@@ -263,10 +325,13 @@ def main(argv=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):     # also when started with SIGINT ignored
         signal.signal(sig, on_signal)
 
+    scenario, nodes = setup.scenario, setup.nodes
     rclpy.init(domain_id=domain, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     record_all = (args.record or ('flight' if args.mavlink else 'all')) == 'all'
-    recorder = BagRecorder(bag, exclude=() if record_all else ESTIMATION_TOPICS)
-    onboard_topics = (*ESTIMATION_TOPICS, *FLIGHT_TOPICS) if record_all else FLIGHT_TOPICS
+    recorder = BagRecorder(setup.bag, exclude=() if record_all else map(
+        interface.absolute, (*ESTIMATION_TOPICS, *VIEW_TOPICS)))
+    onboard_topics = [interface.absolute(t) for t in (
+        (*ESTIMATION_TOPICS, *FLIGHT_TOPICS) if record_all else FLIGHT_TOPICS)]
     progress = {'t': 0.0, 'origin': None}
 
     def on_clock(m) -> None:           # /clock: scenario time (plus the start's system time
@@ -277,42 +342,43 @@ def main(argv=None) -> int:
     recorder.create_subscription(Clock, interface.CLOCK, on_clock, interface.CLOCK_SUB_QOS)
     executor = make_executor()                   # the EventsExecutor: ~6x less CPU per message
     executor.add_node(recorder)
-    group = ProcessGroup(log_dir=out / 'logs', new_session=True)
+    view = None
+    group = ProcessGroup(log_dir=setup.out / 'logs', new_session=True)
     ros_args = []
     if args.params_file:
         ros_args += ['--params-file', str(args.params_file.resolve())]
-    ros_args += ['--params-file', str(params_path.resolve())]
+    ros_args += ['--params-file', str(setup.params_path.resolve())]
     timeout = args.timeout or 20.0 * scenario.duration + 60.0
     print(f'coni-tracker-demo: {scenario.name}, {scenario.duration:g} s, {args.mode}, '
-          f'ROS_DOMAIN_ID={domain}, bag {bag}', file=sys.stderr)
+          f'ROS_DOMAIN_ID={domain}, bag {setup.bag}', file=sys.stderr)
     wall0 = time.monotonic()
     cpu: dict[str, float] = {}
     status = 'ok'
     try:
-        # against an autopilot the onboard nodes and the bridge are the flight's loop: they
-        # run ahead of the simulator and the recorder when the machine is busy
-        nice = FLIGHT_NICE if args.mavlink else 0
-        for name in nodes:
-            if name == COMPOSED:
-                group.start(name, ros_args, module='coni_tracker.nodes.composed',
-                            args=('--no-sim',), nice=nice)
-            else:
-                group.start(name, ros_args, nice=nice)
+        if args.foxglove is not None:
+            view = start_live_view(args.foxglove, scenario.reference.position)
+            executor.add_node(view)
+        # against an autopilot the flight runs ahead of the recorder and of everything else
+        # on the computer; the onboard nodes' and the bridge's callbacks ahead of all of them
+        nice, rt = (FLIGHT_NICE, FLIGHT_RT_PRIORITY) if args.mavlink else (0, 0)
+        start_onboard(group, ros_args, args.separate, nice, rt)
+        if 'mavlink_bridge' in nodes:
+            group.start('mavlink_bridge', ros_args, nice=nice, rt_priority=rt)
         while not recorder.subscribed(onboard_topics):
             spin_for(executor, 0.1)
             _check_children(group, nodes)
             if time.monotonic() - wall0 > 60.0:
                 raise RuntimeError('the onboard nodes did not come up within 60 s')
-        group.start('sim', ros_args)
+        group.start('sim', ros_args, nice=nice)
         cpu0, own0, wall_run0 = group.cpu_seconds(), time.process_time(), time.monotonic()
         cpu_last = dict(cpu0)
-        with tqdm(total=round(scenario.duration, 2), unit='sim s', disable=args.quiet,
-                  file=sys.stderr, bar_format='{l_bar}{bar}| {n:.2f}/{total:.2f} sim s '
-                                              '[{elapsed}<{remaining}]') as bar:
+        with progress_bar(total=round(scenario.duration, 2), unit='sim s', disable=args.quiet,
+                          bar_format='{l_bar}{bar}| {n:.2f}/{total:.2f} sim s '
+                                     '[{elapsed}<{remaining}]') as bar:
             while group.alive('sim'):
                 spin_for(executor, 0.05)
                 cpu_last.update(group.cpu_seconds())        # the simulator's last sample too
-                bar.update(round(progress['t'] - bar.n, 2))
+                bar.update(round(min(progress['t'], bar.total) - bar.n, 2))
                 _check_children(group, nodes)
                 if time.monotonic() - wall0 > timeout:
                     raise RuntimeError(f'no end of simulation within {timeout:g} s')
@@ -338,25 +404,47 @@ def main(argv=None) -> int:
         counts = dict(recorder.counts)
         executor.shutdown()
         recorder.destroy_node()
+        if view is not None:
+            view.destroy_node()
         rclpy.try_shutdown()
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    wall = time.monotonic() - wall0
-    (out / 'recorded.json').write_text(json.dumps({'counts': counts, 'exit_codes': codes,
-                                                   'domain_id': domain, 'wall_s': wall,
-                                                   'cpu': cpu, 'status': status}, indent=2))
-    failed = {n: c for n, c in codes.items() if c != 0}
-    print(f'coni-tracker-demo: {status}; {sum(counts.values())} messages on {len(counts)} '
-          f'topics in {wall:.1f} s wall; node exit codes {codes}', file=sys.stderr)
-    if status != 'ok':
-        return 130 if status == 'interrupted' else 1
-    if failed:
-        for name in failed:
-            print(f'--- {name} log (tail) ---\n{group.tail(name)}', file=sys.stderr)
+    return Flight(status, codes, counts, cpu, domain, time.monotonic() - wall0,
+                  {name: group.tail(name) for name, code in codes.items() if code != 0})
+
+
+def start_live_view(port: int, p_ref_G):
+    """The Foxglove server of --foxglove (`coni_tracker.tools.live_view`); RuntimeError
+    naming the option when the port is taken."""
+    from coni_tracker.tools.live_view import LiveView
+    try:
+        view = LiveView(port, p_ref_G)
+    except RuntimeError as exc:
+        raise RuntimeError(f'--foxglove {port}: {exc}') from None
+    print(f'coni-tracker-demo: live view on ws://127.0.0.1:{view.port} (Foxglove: Open '
+          'connection -> Foxglove WebSocket)', file=sys.stderr, flush=True)
+    return view
+
+
+def report(args, setup: Setup, flight: Flight) -> int:
+    """DIR/recorded.json, then the metrics from the bag (plots, metrics.json, series.npz);
+    the exit code: 130 interrupted, 1 an error or a node that failed, else 0."""
+    out, wall, cpu, counts = setup.out, flight.wall, flight.cpu, flight.counts
+    (out / 'recorded.json').write_text(json.dumps(
+        {'counts': counts, 'exit_codes': flight.codes, 'domain_id': flight.domain,
+         'wall_s': wall, 'cpu': cpu, 'status': flight.status}, indent=2))
+    failed = {n: c for n, c in flight.codes.items() if c != 0}
+    print(f'coni-tracker-demo: {flight.status}; {sum(counts.values())} messages on '
+          f'{len(counts)} topics in {wall:.1f} s wall; node exit codes {flight.codes}',
+          file=sys.stderr)
+    if flight.status != 'ok':
+        return 130 if flight.status == 'interrupted' else 1
+    for name, tail in flight.tails.items():
+        print(f'--- {name} log (tail) ---\n{tail}', file=sys.stderr)
     from coni_tracker.tools.analyze import analyze, read_bag, write_outputs
-    series, metrics, info = analyze(read_bag(bag))
+    series, metrics, info = analyze(read_bag(setup.bag))
     metrics['wall_s'] = wall
-    metrics['realtime_factor'] = scenario.duration / wall
+    metrics['realtime_factor'] = setup.scenario.duration / wall
     metrics['cpu'] = cpu
     write_outputs(series, metrics, info, out)
     print(f"RMSE {100 * metrics['rmse']:.2f} cm, steady-state {100 * metrics['ss_rmse']:.2f} cm, "
@@ -377,7 +465,7 @@ def land_and_disarm(node, executor, timeout: float) -> None:
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
-    from coni_tracker.nodes.base import spin_for
+    from coni_tracker.nodes.process import spin_for
     armed = {'value': True}
     node.create_subscription(Bool, interface.MAVLINK_ARMED,
                              lambda m: armed.__setitem__('value', m.data), interface.LATCHED_QOS)

@@ -10,11 +10,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from coni_tracker.config import VARIANTS, load_controller_config
 from coni_tracker.params import ConfigError, replace, to_dict
 from coni_tracker.runtime import limit_blas_threads
+from coni_tracker.tools.progress import progress_bar
 
 
 def parse_set(items: list[str]) -> dict:
@@ -69,8 +69,8 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f'coni-tracker-eval: error: {exc}', file=sys.stderr)
         return 2
-    with tqdm(total=100, desc=f'{scenario.name} [{cfg.variant}]', unit='%',
-              disable=args.quiet, file=sys.stderr, leave=False) as bar:
+    with progress_bar(total=100, desc=f'{scenario.name} [{cfg.variant}]', unit='%',
+                      disable=args.quiet, leave=False) as bar:
         def progress(frac):
             bar.update(round(100 * frac) - bar.n)
         result = run_closed_loop(scenario, cfg, progress)

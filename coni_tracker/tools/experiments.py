@@ -30,12 +30,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from coni_tracker.config import VARIANTS, ControllerConfig, load_controller_config
 from coni_tracker.params import ConfigError, replace
 from coni_tracker.runtime import limit_blas_threads
 from coni_tracker.tools import report
+from coni_tracker.tools.progress import progress_bar
 from coni_tracker.tools.report import CASES, CONDITIONS
 
 EXPERIMENTS = ('ablation', 'cases', 'noise', 'sweep')
@@ -188,8 +188,8 @@ def run_jobs(jobs: list[Job], cfg: ControllerConfig, n_jobs: int, desc: str,
     failed = 0
     with ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)),
                              initializer=_init_worker) as pool, \
-            tqdm(total=len(jobs), desc=desc, unit='run', file=sys.stderr, disable=quiet,
-                 dynamic_ncols=True) as bar:
+            progress_bar(total=len(jobs), desc=desc, unit='run', disable=quiet,
+                         dynamic_ncols=True) as bar:
         futures = {pool.submit(run_job, job, cfg): job for job in jobs}
         try:
             for fut in as_completed(futures):

@@ -1,15 +1,20 @@
-"""coni-tracker-launch: start the nodes as separate processes without `ros2 launch`.
+"""coni-tracker-launch: what the launch files start, without `ros2 launch`.
 
     coni-tracker-launch sim      [--params-file F] [--scenario S] [--mode lockstep|realtime]
     coni-tracker-launch onboard  [--params-file F]
     coni-tracker-launch px4      [--params-file F] [--bridge-params-file B]
+    ... [--separate] [--rt-priority N]
 
-`sim` is launch/sim.launch.py (simulator + the three nodes on simulated time), `onboard` is
-launch/onboard.launch.py (the three nodes on the system clock), `px4` is launch/px4.launch.py
-(the three nodes and mavlink_bridge_node, config/mavlink_bridge.yaml). Each node runs
-`python -m <module> --ros-args --params-file F ...`, inherits the environment (ROS_DOMAIN_ID,
-ROS_AUTOMATIC_DISCOVERY_RANGE) and the terminal. On Ctrl-C or SIGTERM every node gets SIGINT
-(what `ros2 launch` sends), then SIGTERM and SIGKILL if it has not exited after a timeout.
+`sim` is launch/sim.launch.py (simulator + the onboard nodes on simulated time), `onboard` is
+launch/onboard.launch.py (the onboard nodes on the system clock), `px4` is launch/px4.launch.py
+(the onboard nodes and mavlink_bridge_node, config/mavlink_bridge.yaml). The onboard nodes run
+in one process (`composed_node --no-sim`; `--separate`: three, as composed:=false). Each
+process gets the params file, then the deployment's settings the launch file gives it
+(config/launch/<which>.yaml, sim_<mode>.yaml for sim), inherits the environment
+(ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE) and the terminal. On Ctrl-C or SIGTERM every
+node gets SIGINT (what `ros2 launch` sends), then SIGTERM and SIGKILL if it has not exited
+after a timeout. `--rt-priority N` runs the onboard processes' and the bridge's callbacks
+under SCHED_FIFO at priority N (`coni_tracker.runtime.run_realtime`).
 """
 from __future__ import annotations
 
@@ -18,14 +23,13 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
-from coni_tracker.runtime import PARENT_ENV
+from coni_tracker.paths import config_dir
+from coni_tracker.runtime import PARENT_ENV, add_rt_priority_argument
 
 NODES = {
     # name: module (the console script of the same name is `ros2 run coni_tracker <exe>`)
@@ -36,22 +40,34 @@ NODES = {
     'mavlink_bridge': 'coni_tracker.nodes.mavlink_bridge_node',
 }
 ONBOARD = ('imu_preprocessor', 'ukf', 'mpc')
-
-
-def config_dir() -> Path:
-    """The package's config/ (source tree, else <prefix>/share/coni_tracker/config)."""
-    here = Path(__file__).resolve().parents[2] / 'config'
-    if (here / 'ros_params.yaml').exists():
-        return here
-    for prefix in [*os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep), sys.prefix]:
-        candidate = Path(prefix) / 'share' / 'coni_tracker' / 'config'
-        if prefix and (candidate / 'ros_params.yaml').exists():
-            return candidate
-    return here
+COMPOSED = 'onboard'
+"""The process name of the three onboard nodes in one process (the demo's logs/onboard.log)."""
 
 
 def default_params_file() -> Path:
     return config_dir() / 'ros_params.yaml'
+
+
+def set_priority(pid: int, nice: int, own_session: bool) -> None:
+    """Give process `pid` the scheduling priority `nice` (< 0 needs root or CAP_SYS_NICE).
+
+    Where the kernel groups processes by session for scheduling (autogroup,
+    /proc/sys/kernel/sched_autogroup_enabled, the default of most desktop and server
+    kernels), a process's nice orders it only against its own session's processes; one that
+    leads its own session (`own_session`) gets the same nice for its group too
+    (/proc/PID/autogroup, sched(7)), or it would compete with every other session's work on
+    equal terms whatever its nice."""
+    os.setpriority(os.PRIO_PROCESS, pid, nice)
+    if own_session and _autogroup_enabled():
+        with open(f'/proc/{pid}/autogroup', 'w') as group:
+            group.write(str(nice))
+
+
+def _autogroup_enabled() -> bool:
+    try:
+        return Path('/proc/sys/kernel/sched_autogroup_enabled').read_text().strip() == '1'
+    except OSError:                   # not a Linux kernel with autogroup
+        return False
 
 
 @dataclass
@@ -60,6 +76,18 @@ class NodeProcess:
     popen: subprocess.Popen
     log: Path | None = None
     returncode: int | None = field(default=None)
+    copier: threading.Thread | None = None
+
+
+def _copy_to_file(pipe, path: Path) -> None:
+    """A node's output, from its pipe to its log file as it comes. The node writes to a pipe,
+    never to the disk itself: a write that the file system holds up (a journal commit can take
+    hundreds of ms on a busy disk) would stall its loop, under SCHED_FIFO too."""
+    with path.open('wb') as f:
+        for chunk in iter(lambda: pipe.read1(65536), b''):
+            f.write(chunk)
+            f.flush()
+    pipe.close()
 
 
 class ProcessGroup:
@@ -75,31 +103,37 @@ class ProcessGroup:
         self.priority_refused = False
 
     def start(self, name: str, ros_args: list[str], module: str | None = None,
-              args: tuple[str, ...] = (), nice: int = 0) -> NodeProcess:
+              args: tuple[str, ...] = (), nice: int = 0, rt_priority: int = 0) -> NodeProcess:
         """Start node `name` (module `NODES[name]`, or `module` with program `args`: then the
         node names are the module's own, e.g. the composed process). `nice` < 0 raises its
-        scheduling priority (root only; otherwise it runs at the normal one, said once)."""
+        scheduling priority (root only; otherwise it runs at the normal one, said once);
+        `rt_priority` > 0 runs its callbacks under SCHED_FIFO (the node's --rt-priority)."""
         remap = [] if module else ['-r', f'__node:={name}']
-        cmd = [sys.executable, '-m', module or NODES[name], *args, '--ros-args', *remap,
+        rt = ('--rt-priority', str(rt_priority)) if rt_priority else ()
+        cmd = [sys.executable, '-m', module or NODES[name], *args, *rt, '--ros-args', *remap,
                *ros_args]
-        log = out = None
+        log = None
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             log = self.log_dir / f'{name}.log'
-            out = log.open('w')
-        popen = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT
-                                 if out else None, start_new_session=self.new_session)
-        if out is not None:
-            out.close()
+        popen = subprocess.Popen(cmd, env=self.env,
+                                 stdout=subprocess.PIPE if log else None,
+                                 stderr=subprocess.STDOUT if log else None,
+                                 start_new_session=self.new_session)
+        copier = None
+        if log is not None:
+            copier = threading.Thread(target=_copy_to_file, args=(popen.stdout, log),
+                                      name=f'log-{name}', daemon=True)
+            copier.start()
         if nice:          # before the child starts its threads: they inherit the priority
             try:
-                os.setpriority(os.PRIO_PROCESS, popen.pid, nice)
+                set_priority(popen.pid, nice, own_session=self.new_session)
             except OSError as exc:
                 if not self.priority_refused:
                     print(f'coni-tracker: {name} runs at the normal priority ({exc.strerror}: '
                           'raising it needs root or CAP_SYS_NICE)', file=sys.stderr)
                 self.priority_refused = True
-        self.procs[name] = NodeProcess(name, popen, log)
+        self.procs[name] = NodeProcess(name, popen, log, copier=copier)
         return self.procs[name]
 
     def poll(self) -> dict[str, int]:
@@ -153,6 +187,8 @@ class ProcessGroup:
                 time.sleep(0.05)
         for p in procs:
             p.returncode = p.popen.wait()
+            if p.copier is not None:
+                p.copier.join(timeout)          # the log's last lines
         return {p.name: p.returncode for p in procs}
 
     def tail(self, name: str, lines: int = 20) -> str:
@@ -162,19 +198,21 @@ class ProcessGroup:
         return '\n'.join(p.log.read_text(errors='replace').splitlines()[-lines:])
 
 
-def launch_overrides(which: str, mode: str = 'lockstep', scenario: str | None = None) -> dict:
-    """The per-node settings of launch/sim.launch.py (which='sim'), onboard.launch.py or
-    px4.launch.py (the MPC waits for the autopilot to fly its setpoints)."""
-    sim_time = which == 'sim'
-    out = {name: {'ros__parameters': {'use_sim_time': sim_time}} for name in ONBOARD}
-    out['mpc']['ros__parameters']['lockstep'] = sim_time and mode == 'lockstep'
-    if which == 'px4':
-        out['mpc']['ros__parameters']['engagement'] = 'autopilot'
-    if which == 'sim':
-        out['sim'] = {'ros__parameters': {'mode': mode}}
-        if scenario:
-            out['sim']['ros__parameters']['scenario'] = scenario
-    return out
+def settings_file(which: str, mode: str = 'lockstep') -> Path:
+    """The deployment's settings the launch file `which` applies after the params file."""
+    return config_dir() / 'launch' / (f'sim_{mode}.yaml' if which == 'sim' else f'{which}.yaml')
+
+
+def start_onboard(group: ProcessGroup, ros_args: list[str], separate: bool = False,
+                  nice: int = 0, rt_priority: int = 0) -> list[str]:
+    """The onboard nodes as one process (`COMPOSED`) or three; returns the process names."""
+    if separate:
+        for name in ONBOARD:
+            group.start(name, ros_args, nice=nice, rt_priority=rt_priority)
+        return list(ONBOARD)
+    group.start(COMPOSED, ros_args, module='coni_tracker.nodes.composed', args=('--no-sim',),
+                nice=nice, rt_priority=rt_priority)
+    return [COMPOSED]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -187,6 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--scenario', help='sim: scenario YAML or name (overrides the params file)')
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
                    help='sim: simulator mode (default lockstep)')
+    p.add_argument('--separate', action='store_true',
+                   help="the three onboard nodes as three processes (default: one process)")
+    add_rt_priority_argument(p, 'the onboard and bridge processes')
     return p
 
 
@@ -197,25 +238,23 @@ def main(argv=None) -> int:
         print(f'coni-tracker-launch: error: {params}: no such file', file=sys.stderr)
         return 2
     group = ProcessGroup()
-    overrides = launch_overrides(args.which, args.mode, args.scenario)
-    with tempfile.NamedTemporaryFile('w', prefix='coni_tracker_launch_', suffix='.yaml',
-                                     delete=False) as f:
-        yaml.safe_dump(overrides, f)
-    # the launcher's settings come last: node-specific entries of a later file win
-    base = ['--params-file', str(params), '--params-file', f.name]
+    # the deployment's settings come last: entries of a later file win
+    base = ['--params-file', str(params), '--params-file', str(settings_file(args.which,
+                                                                              args.mode))]
     stop = {'requested': False}
 
     def on_term(signum, frame):
         stop['requested'] = True
     signal.signal(signal.SIGTERM, on_term)
     try:
-        for name in ONBOARD:
-            group.start(name, base)
+        start_onboard(group, base, args.separate, rt_priority=args.rt_priority)
         if args.which == 'sim':
-            group.start('sim', base)
+            group.start('sim', base + (['-p', f'scenario:={args.scenario}'] if args.scenario
+                                       else []))
         elif args.which == 'px4':
             bridge = args.bridge_params_file or config_dir() / 'mavlink_bridge.yaml'
-            group.start('mavlink_bridge', ['--params-file', str(bridge)])
+            group.start('mavlink_bridge', ['--params-file', str(bridge)],
+                        rt_priority=args.rt_priority)
         while not stop['requested']:
             done = group.poll()
             if 'sim' in done or (done and args.which != 'sim'):
@@ -224,7 +263,6 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:      # Ctrl-C: the terminal signalled the nodes as well
         stop['signalled'] = True
     codes = group.stop(signalled=stop.get('signalled', False))
-    Path(f.name).unlink(missing_ok=True)
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
     if bad:
         print(f'coni-tracker-launch: nodes exited with errors: {bad}', file=sys.stderr)

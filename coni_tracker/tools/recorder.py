@@ -6,13 +6,21 @@ by polling the graph; each is subscribed with `raw=True` and a QoS adapted to it
 (best effort if any publisher is, transient local if all are), and every received message is
 written unchanged with its receive time (system clock, as rosbag2 by default).
 `counts[topic]` is the number of messages received, which equals what the bag holds.
+
+Every FLUSH_PERIOD of wall time the messages received so far are written to the MCAP file as
+a complete chunk and the file is flushed and fsync'd (`flush_chunk`), so a recorder killed
+without clean-up leaves all but the last FLUSH_PERIOD on disk; such a bag has no summary,
+footer or metadata.yaml, and `coni-tracker-analyze` (coni_tracker.tools.reindex) rebuilds
+them.
 """
 from __future__ import annotations
 
 import importlib
+import os
 import time
 from pathlib import Path
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (
@@ -28,6 +36,25 @@ from rosbags.typesys import Stores, get_typestore
 
 RECORD_DEPTH = 1000
 """Reader history depth: large, so a burst is not lost while the recorder is busy."""
+FLUSH_PERIOD = 0.5
+"""[s] of wall time between two writes of the received messages to disk (`flush_chunk`)."""
+
+
+def flush_chunk(writer: Writer) -> None:
+    """Write the messages that `writer` (rosbags, MCAP storage) holds in memory to its file as
+    a complete chunk, then flush and fsync the file.
+
+    rosbags' MCAP storage keeps the messages in a pending chunk until it exceeds 1 MiB (not
+    configurable) or the bag is closed; this closes the pending chunk early with the storage's
+    own `close_chunk()`, which is not part of rosbags' documented API (test_bag_repair checks
+    that it still does this).
+    """
+    storage = writer.storage
+    if not storage.chunk.msgs:       # no message pending: new channels wait for their first
+        return
+    storage.close_chunk()
+    storage.bio.flush()
+    os.fsync(storage.bio.fileno())
 
 
 def message_class(msgtype: str):
@@ -77,6 +104,7 @@ class BagRecorder(Node):
         self._subs = {}
         self._closed = False
         self.create_timer(poll_period, self.discover)
+        self.create_timer(FLUSH_PERIOD, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.discover()
 
     def discover(self) -> None:
@@ -116,6 +144,11 @@ class BagRecorder(Node):
             return
         self.writer.write(conn, time.time_ns(), data)
         self.counts[topic] += 1
+
+    def flush(self) -> None:
+        """Write the messages received since the last flush to disk (`flush_chunk`)."""
+        if not self._closed:
+            flush_chunk(self.writer)
 
     def subscribed(self, topics) -> bool:
         """True once every topic of `topics` is being recorded."""

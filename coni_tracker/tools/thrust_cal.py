@@ -26,9 +26,7 @@ from coni_tracker.frames import GRAVITY, quat_to_rot
 from coni_tracker.nodes import conversions as cv
 from coni_tracker.px4.calibration import fit_hover_throttle, specific_thrust
 from coni_tracker.tools.analyze import read_bag
-
-SETPOINT, ODOM, DIAGNOSTICS = '/uav/cmd/rate_thrust', '/uav/mavlink/odom', '/diagnostics'
-ENGAGED = '/uav/mavlink/engaged'
+from coni_tracker.topics import DIAGNOSTICS, MAVLINK_ENGAGED, MAVLINK_ODOM, SETPOINT
 
 
 def bridge_hover_throttle(diagnostics) -> float | None:
@@ -78,31 +76,32 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=Path, default=None, help='write thrust_fit.png here')
     args = ap.parse_args(argv)
     try:
-        timed = read_bag(args.bag, (SETPOINT, ODOM, DIAGNOSTICS, ENGAGED), log_times=True)
+        timed = read_bag(args.bag, (SETPOINT, MAVLINK_ODOM, DIAGNOSTICS, MAVLINK_ENGAGED),
+                         log_times=True)
     except Exception as exc:          # rosbags raises several unrelated types for bad bags
         print(f'{args.bag}: cannot read the bag: {exc}', file=sys.stderr)
         return 2
-    msgs = {topic: [m for _, m in timed[topic]] for topic in (SETPOINT, ODOM, DIAGNOSTICS)}
+    msgs = {topic: [m for _, m in timed[topic]] for topic in (SETPOINT, MAVLINK_ODOM, DIAGNOSTICS)}
     h_used = args.hover_throttle_used or bridge_hover_throttle(msgs[DIAGNOSTICS])
     if h_used is None or not 0.0 < h_used < 1.0:
         print('the hover throttle the bridge used is unknown: no mavlink_bridge diagnostics '
               'in the bag; pass --hover-throttle-used', file=sys.stderr)
         return 2
-    for topic in (SETPOINT, ODOM):
+    for topic in (SETPOINT, MAVLINK_ODOM):
         if not msgs[topic]:
             print(f'{args.bag}: no messages on {topic}', file=sys.stderr)
             return 2
     t_cmd = np.array([cv.stamp_to_sec(m.header.stamp) for m in msgs[SETPOINT]])
     throttle = np.clip(h_used * np.array([m.twist.linear.z for m in msgs[SETPOINT]]) / GRAVITY,
                        0.0, 1.0)
-    odom = msgs[ODOM]
+    odom = msgs[MAVLINK_ODOM]
     t = np.array([cv.stamp_to_sec(m.header.stamp) for m in odom])
     R = np.array([quat_to_rot(cv.quat(m.pose.pose.orientation)) for m in odom])
     v = np.einsum('nij,nj->ni', R, np.array([cv.vec(m.twist.twist.linear) for m in odom]))
     order_c, order_o = np.argsort(t_cmd, kind='stable'), np.argsort(t, kind='stable')
-    windows = engaged_windows(timed[ENGAGED], timed[SETPOINT])
+    windows = engaged_windows(timed[MAVLINK_ENGAGED], timed[SETPOINT])
     if windows is None:
-        print(f'{args.bag}: no {ENGAGED} record: fitting the whole bag, including any time '
+        print(f'{args.bag}: no {MAVLINK_ENGAGED} record: fitting the whole bag, including any time '
               'the autopilot flew on its own', file=sys.stderr)
     try:
         fit = fit_hover_throttle(t_cmd[order_c], throttle[order_c], t[order_o], v[order_o],

@@ -1,0 +1,54 @@
+"""One UAV's stack in a namespace: its own topics under it, the shared ones global."""
+import time
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+import ros_support
+
+from coni_tracker.tools.launcher import ProcessGroup, default_params_file, start_onboard
+
+ros_support.isolate()
+EXPECTED_PUB = {'/uav7/uav/cmd/rate_thrust', '/uav7/uav/mpc/status', '/uav7/uav/mpc/config',
+                '/diagnostics'}
+EXPECTED_SUB = {'/uav7/uav/relative/odom', '/uav7/uav/reference'}
+
+
+def test_the_onboard_stack_in_a_namespace_keeps_the_shared_topics_global(tmp_path):
+    group = ProcessGroup(log_dir=tmp_path)
+    onboard, = start_onboard(group, ['-r', '__ns:=/uav7', '--params-file',
+                                     str(default_params_file())])
+    stack = group.procs[onboard].popen
+    try:
+        with ros_support.ros_context() as ctx:
+            import rclpy
+            node = rclpy.create_node('probe', context=ctx)
+
+            def graph(kind, name):
+                get = getattr(node, f'get_{kind}_names_and_types_by_node')
+                try:
+                    return {topic for topic, _ in get(name, '/uav7')}
+                except Exception:           # the node is not discovered yet
+                    return set()
+
+            def seen():
+                return (graph('publisher', 'mpc'), graph('subscriber', 'mpc'),
+                        graph('subscriber', 'imu_preprocessor'))
+            deadline = time.monotonic() + 90.0
+            # discovery brings each node's publishers and subscriptions in its own time
+            while not (EXPECTED_PUB <= (g := seen())[0] and EXPECTED_SUB <= g[1]
+                       and '/ugv/imu' in g[2]):
+                assert stack.poll() is None, group.tail(onboard)
+                if time.monotonic() > deadline:
+                    break
+                time.sleep(0.5)
+            mpc_pub, mpc_sub, pre_sub = seen()
+            node.destroy_node()
+    finally:
+        group.stop()
+    assert EXPECTED_PUB <= mpc_pub, mpc_pub
+    assert EXPECTED_SUB <= mpc_sub, mpc_sub
+    assert '/uav7/diagnostics' not in mpc_pub
+    assert '/ugv/imu' in pre_sub                      # the UGV's own IMU: one for every UAV
+    assert not any(t.startswith('/uav/') for t in mpc_pub | mpc_sub | pre_sub)
