@@ -86,6 +86,30 @@ def run_realtime(priority: int) -> int:
     return moved
 
 
+FASTDDS_TRANSPORTS_ENV = 'FASTDDS_BUILTIN_TRANSPORTS'
+REALTIME_TRANSPORTS = 'UDPv4'
+_FASTDDS_RMWS = ('', 'rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+
+
+def realtime_transports() -> str | None:
+    """Before rclpy.init in a process that will run under SCHED_FIFO: Fast DDS (the Jazzy
+    default middleware) on its UDP transport only, unless FASTDDS_BUILTIN_TRANSPORTS is set
+    already; returns the transports chosen, None when nothing was changed (another
+    middleware, or the user's own choice).
+
+    Fast DDS's shared-memory transport shares ports and segments between processes under
+    inter-process locks; a process at the normal policy that holds one while it waits for a
+    CPU stalls the real-time process that needs it (publish calls of a SCHED_FIFO node
+    blocked for a third of a second while other ROS processes started beside busy loops;
+    none on UDP: `benchmarks/bench_dds_stall.py`). Loopback UDP costs a few tens of
+    microseconds per message at the controller's rates."""
+    if os.environ.get('RMW_IMPLEMENTATION', '') not in _FASTDDS_RMWS or \
+            FASTDDS_TRANSPORTS_ENV in os.environ:
+        return None
+    os.environ[FASTDDS_TRANSPORTS_ENV] = REALTIME_TRANSPORTS
+    return REALTIME_TRANSPORTS
+
+
 PARENT_ENV = 'CONI_TRACKER_PARENT_PID'
 """Set by `coni_tracker.tools.launcher.ProcessGroup` for the node processes it starts."""
 _PR_SET_PDEATHSIG = 1

@@ -8,7 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from coni_tracker.runtime import RT_PRIORITY_MAX, run_realtime
+from coni_tracker.runtime import (
+    FASTDDS_TRANSPORTS_ENV,
+    RT_PRIORITY_MAX,
+    realtime_transports,
+    run_realtime,
+)
 from coni_tracker.tools.launcher import ProcessGroup, set_priority
 
 ROOT = os.geteuid() == 0
@@ -59,6 +64,22 @@ def test_run_realtime_moves_every_thread_to_sched_fifo():
     assert int(out[0]) >= 2 and out[1:] == ['True', 'True'], out
 
 
+@pytest.mark.parametrize('rmw, preset, chosen', [
+    (None, None, 'UDPv4'), ('rmw_fastrtps_cpp', None, 'UDPv4'),
+    ('rmw_fastrtps_dynamic_cpp', None, 'UDPv4'),
+    (None, 'SHM', None),                     # the user's own choice stands
+    ('rmw_cyclonedds_cpp', None, None)])     # another middleware: nothing to choose
+def test_a_real_time_process_takes_fast_dds_udp_transport_unless_told_otherwise(
+        monkeypatch, rmw, preset, chosen):
+    for name, value in (('RMW_IMPLEMENTATION', rmw), (FASTDDS_TRANSPORTS_ENV, preset)):
+        if value is None:
+            monkeypatch.delenv(name, raising=False)
+        else:
+            monkeypatch.setenv(name, value)
+    assert realtime_transports() == chosen
+    assert os.environ.get(FASTDDS_TRANSPORTS_ENV) == (chosen or preset)
+
+
 @pytest.mark.parametrize('value', ['-1', '99', 'x'])
 def test_a_bad_rt_priority_argument_is_a_usage_error(value):
     pytest.importorskip('rclpy')
@@ -92,6 +113,8 @@ def test_a_node_started_with_rt_priority_runs_its_callbacks_under_sched_fifo(tmp
             assert os.sched_getscheduler(tid) == os.SCHED_FIFO, tid
             assert os.sched_getparam(tid).sched_priority == 3
         assert os.getpriority(os.PRIO_PROCESS, proc.popen.pid) == -2
+        if FASTDDS_TRANSPORTS_ENV not in os.environ:     # the shared-memory transport off
+            assert 'Fast DDS on UDPv4 only' in text(), text()
     finally:
         codes = group.stop()
     assert codes['ukf'] in (0, -2), (tmp_path / 'ukf.log').read_text()

@@ -54,6 +54,7 @@ def run(node_factory, args=None, name: str | None = None,
     from coni_tracker.runtime import (
         die_with_parent,
         limit_blas_threads,
+        realtime_transports,
         run_realtime,
         settle_before_loop,
     )
@@ -61,6 +62,7 @@ def run(node_factory, args=None, name: str | None = None,
     if options is None:
         options = process_args(f'{logger}_node' if name is None else name, args)
     die_with_parent()
+    transports = realtime_transports() if options.rt_priority else None
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stopping = StopRequest()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -81,7 +83,8 @@ def run(node_factory, args=None, name: str | None = None,
                 threads = run_realtime(options.rt_priority)
                 rclpy.logging.get_logger(logger).info(
                     f'callbacks and middleware ({threads} threads) under SCHED_FIFO at '
-                    f'priority {options.rt_priority}')
+                    f'priority {options.rt_priority}'
+                    + (f', Fast DDS on {transports} only' if transports else ''))
             except PermissionError:
                 rclpy.logging.get_logger(logger).warning(
                     f'--rt-priority {options.rt_priority} refused (needs root, CAP_SYS_NICE or '
