@@ -25,7 +25,6 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-filterpy-pip</exec_depend>
   <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- no rosdep keys: pip install 'osqp>=1.0' 'threadpoolctl>=3.0' 'mcap>=1.1' (README; mcap:
@@ -33,6 +32,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-filterpy-pip</test_depend>
   <test_depend>ros2launch</test_depend>
   <!-- an independent check of the bags: pip install mcap-ros2-support -->
 

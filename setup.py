@@ -22,7 +22,6 @@ setup(
         'numpy>=1.24',
         'scipy>=1.10',
         'osqp>=1.0',
-        'filterpy==2.0.0',
         'pymavlink>=2.4',
         'rosbags>=0.11',
         'mcap>=1.1',            # coni-tracker-analyze: reindex of a bag whose recorder was killed
@@ -44,9 +43,11 @@ setup(
             'ros-jazzy-std-srvs',
             'foxglove-sdk>=0.30',          # coni-tracker-demo --foxglove PORT
         ],
-        # mcap-ros2-support: an independent check of the recorded bags; colcon: the build test
-        'test': ['pytest>=7', 'hypothesis>=6', 'ruff>=0.4', 'mcap-ros2-support>=0.5',
-                 'colcon-core', 'colcon-ros', 'colcon-python-setup-py', 'websockets>=12'],
+        # mcap-ros2-support: an independent check of the recorded bags; colcon: the build test;
+        # filterpy: the reference the owned Kalman filters are checked against
+        'test': ['pytest>=7', 'filterpy>=1.4.5', 'hypothesis>=6', 'ruff>=0.4',
+                 'mcap-ros2-support>=0.5', 'colcon-core', 'colcon-ros', 'colcon-python-setup-py',
+                 'websockets>=12'],
     },
     zip_safe=True,
     maintainer='coni_tracker maintainers',

@@ -9,29 +9,33 @@ noise R follows the noise level measured online (`NoiseMonitor`).
 from __future__ import annotations
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 from coni_tracker.config import RelativeFilterConfig
 from coni_tracker.linalg import solve_right_spd
 from coni_tracker.noise_monitor import NoiseMonitor
 
-_I9 = np.eye(9)
 
+class _MeasuredPvKalman:
+    """The linear Kalman filter of x = [p, v, d] with p and v measured (H = [I 0]): predict
+    x = F x + u, P = F P F' + Q; update on P's blocks, S = P_zz + R, K = P_xz S^-1 (a
+    Cholesky solve), x += K (z - x_z), P -= K P_zx (symmetrised), with no products by H and no
+    inverse. test/test_relative_filter.py checks it against filterpy's `KalmanFilter`."""
 
-class _MeasuredPvKf(KalmanFilter):
-    """filterpy's `KalmanFilter` with `update` for H = [I 0] (p and v measured, d not): the
-    same equations on P's blocks, S = P_zz + R, K = P_xz S^-1 (a Cholesky solve), x += K y,
-    P -= K P_zx (symmetrised), instead of products with H, an inverse and the Joseph form."""
+    def __init__(self, Q: np.ndarray, R: np.ndarray) -> None:
+        self.x = np.zeros(9)
+        self.P = np.eye(9)
+        self.Q, self.R = Q, R
+
+    def predict(self, F: np.ndarray, u: np.ndarray) -> None:
+        self.x = F @ self.x + u
+        self.P = F @ self.P @ F.T + self.Q
 
     def update(self, z) -> None:
         P = self.P
-        self.y = z - self.x[:6]
-        self.S = P[:6, :6] + self.R
-        self.K = solve_right_spd(P[:, :6], self.S)
-        self.SI = None                         # not kept; the likelihoods follow y and S
-        self._log_likelihood = self._likelihood = self._mahalanobis = None
-        self.x = self.x + self.K @ self.y
-        P = P - self.K @ P[:6]
+        S = P[:6, :6] + self.R
+        K = solve_right_spd(P[:, :6], S)
+        self.x = self.x + K @ (z - self.x[:6])
+        P = P - K @ P[:6]
         self.P = 0.5 * (P + P.T)
 
 
@@ -40,11 +44,10 @@ class RelativeStateFilter:
 
     def __init__(self, cfg: RelativeFilterConfig):
         self.cfg = cfg
-        self.kf = _MeasuredPvKf(dim_x=9, dim_z=6)
-        self.kf.H = np.hstack([np.eye(6), np.zeros((6, 3))])
-        self.kf.R = np.diag([cfg.sigma_pos ** 2] * 3 + [cfg.sigma_vel ** 2] * 3)
         q_d = cfg.q_dist ** 2 if cfg.disturbance else 0.0
-        self.kf.Q = np.diag([cfg.q_pos ** 2] * 3 + [cfg.q_vel ** 2] * 3 + [q_d] * 3)
+        self.kf = _MeasuredPvKalman(
+            Q=np.diag([cfg.q_pos ** 2] * 3 + [cfg.q_vel ** 2] * 3 + [q_d] * 3),
+            R=np.diag([cfg.sigma_pos ** 2] * 3 + [cfg.sigma_vel ** 2] * 3))
         self._F = np.eye(9)
         self.initialized = False
         self.pos_noise = NoiseMonitor(cfg.sigma_pos, cfg.noise_tau_s)
@@ -65,7 +68,7 @@ class RelativeStateFilter:
         F[:6, 6:] = B if self.cfg.disturbance else 0.0
         u = np.zeros(9)
         u[:6] = B @ u_G + c
-        self.kf.predict(u=u, B=_I9, F=F)
+        self.kf.predict(F, u)
 
     def update(self, t: float, p_G_A, v_G_A) -> None:
         """Correct with a measurement taken at time t."""

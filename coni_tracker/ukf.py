@@ -1,12 +1,10 @@
 """Platform UKF over x = [omega_G, alpha_G, a_app_G] (paper section 3, eqs. 2.6-2.10) on the
 model of `coni_tracker.platform_model` (eqs. 2.1-2.5, 2.11).
 
-Built on filterpy's `UnscentedKalmanFilter` with `MerweScaledSigmaPoints` (eqs. 2.6-2.9); the
-square root handed to the sigma points repairs a covariance that is not positive definite.
-`_BatchedUkf` runs filterpy's equations with the models applied to all sigma points at once and
-takes the sigma points from the Cholesky factor of the symmetrised P (one LAPACK Cholesky,
-`linalg.upper_cholesky`, per predict and per update, instead of five scipy calls per
-measurement).
+The filter is `coni_tracker.unscented.UnscentedFilter` (Merwe's sigma points, eqs.
+2.6-2.9), its sigma points drawn from the Cholesky factor of the symmetrised P (one LAPACK
+Cholesky, `linalg.upper_cholesky`, per predict and per update), which also repairs a
+covariance that is not positive definite (`nearest_spd`).
 
 One module for one object: `PlatformUkf`'s update rate, its batching on the ticks, its repairs
 and restarts and its preview are one state machine over the same x, P and time, and read
@@ -17,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from coni_tracker.config import PreprocessConfig, UkfConfig
 from coni_tracker.linalg import finite, solve_right_spd, upper_cholesky
@@ -34,6 +31,7 @@ from coni_tracker.platform_model import (
 from coni_tracker.preprocessing import compensation
 from coni_tracker.stamps import REBASED, StampOrder
 from coni_tracker.types import PlatformEstimate, PlatformMeasurement
+from coni_tracker.unscented import UnscentedFilter
 
 
 def nearest_spd(A, floor: float = 1e-12) -> np.ndarray:
@@ -65,15 +63,6 @@ def closes_tick(t: float, tick: float, interval: float | None) -> bool:
     return math.ceil(a) < math.ceil(a + interval / tick)
 
 
-def unscented_transform(sigmas, Wm, Wc, noise_cov) -> tuple[np.ndarray, np.ndarray]:
-    """Eqs. (2.7)-(2.8): mean sum_i Wm_i X_i and covariance sum_i Wc_i (X_i - x)(X_i - x)' + noise
-    of sigma points X (rows); filterpy's `unscented_transform` for additive states, without
-    its (2n+1)^2 diagonal weight matrix."""
-    x = Wm @ sigmas
-    y = sigmas - x
-    return x, (y.T * Wc) @ y + noise_cov
-
-
 def _mean(batch: list[PlatformMeasurement]) -> PlatformMeasurement:
     """The mean of measurements, at their mean time."""
     k = 1.0 / len(batch)
@@ -81,60 +70,6 @@ def _mean(batch: list[PlatformMeasurement]) -> PlatformMeasurement:
         t=k * math.fsum(m.t for m in batch),
         omega_G=k * sum(m.omega_G for m in batch), alpha_G=k * sum(m.alpha_G for m in batch),
         a_app_G=k * sum(m.a_app_G for m in batch), f_imu_G=k * sum(m.f_imu_G for m in batch))
-
-
-class _SigmaPoints(MerweScaledSigmaPoints):
-    """Merwe's scaled sigma points (eq. 2.6) from a factor of P: x, x + U_k, x - U_k with
-    U = sqrt(n + lambda) S, S' S = P (rows U_k); `sqrt` (`PlatformUkf._sqrt`) returns S."""
-
-    def sigma_points(self, x, P) -> np.ndarray:
-        n = self.n
-        U = math.sqrt(self.alpha ** 2 * (n + self.kappa)) * self.sqrt(P)
-        X = np.empty((2 * n + 1, n))
-        X[0] = x
-        np.add(x, U, out=X[1:n + 1])
-        np.subtract(x, U, out=X[n + 1:])
-        return X
-
-
-class _BatchedUkf(UnscentedKalmanFilter):
-    """filterpy's `UnscentedKalmanFilter.predict` / `update` with fx (sigmas (2n+1, n), dt) and
-    hx (sigmas) applied to all sigma points in one call, the cross covariance Pxz as one
-    matrix product, and `condition(P)` (symmetric, SPD) applied to the predicted P before
-    its sigma points are drawn. Same equations (eqs. 2.7-2.9); states add and subtract."""
-
-    @staticmethod
-    def condition(P):
-        """Hook on the predicted P (identity here; `PlatformUkf` sets its SPD repair)."""
-        return P
-
-    def prior(self, dt, Q) -> tuple:
-        """(x, P, sigma points) predicted over dt with process noise Q; the filter's state is
-        not changed (`condition` may cache P's factor)."""
-        sigmas = self.fx(self.points_fn.sigma_points(self.x, self.P), dt)
-        x, P = unscented_transform(sigmas, self.Wm, self.Wc, Q)
-        P = self.condition(P)
-        return x, P, self.points_fn.sigma_points(x, P)
-
-    def predict(self, dt=None, prior=None) -> None:
-        """Eqs. (2.7-2.8), or take a `prior` computed earlier for this state, dt and Q."""
-        self.x, self.P, self.sigmas_f = prior or self.prior(self._dt if dt is None else dt,
-                                                            self.Q)
-        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
-
-    def update(self, z) -> None:
-        """Eq. (2.9); K = Pxz S^-1 by a Cholesky solve (S is SPD: R is); `SI` is not kept."""
-        self.sigmas_h = self.hx(self.sigmas_f)
-        zp, self.S = unscented_transform(self.sigmas_h, self.Wm, self.Wc, self.R)
-        Pxz = ((self.sigmas_f - self.x) * self.Wc[:, None]).T @ (self.sigmas_h - zp)
-        self.K = solve_right_spd(Pxz, self.S)
-        self.SI = None
-        self.y = z - zp
-        self.x = self.x + self.K @ self.y
-        self.P = self.P - self.K @ (self.S @ self.K.T)
-        self.z = np.array(z, dtype=float)
-        self.x_post, self.P_post = self.x.copy(), self.P.copy()
-        self._log_likelihood = self._likelihood = self._mahalanobis = None
 
 
 class PlatformUkf:
@@ -181,7 +116,7 @@ class PlatformUkf:
             re-initialisations after a gap > reset_gap_s or on a new time base
             (`StampOrder`), nearest-SPD repairs of P, restarts after an update that failed
             or left x or P non-finite).
-        kf: the underlying filterpy `UnscentedKalmanFilter`.
+        kf: the filter (`coni_tracker.unscented.UnscentedFilter`).
     """
 
     def __init__(self, cfg: UkfConfig, lever_arm_G, lever_arm_in_ukf: bool = False, *,
@@ -210,11 +145,9 @@ class PlatformUkf:
         self.accel_noise = NoiseMonitor(cfg.sigma_a, cfg.noise_tau_s)
         self._factor: tuple | None = None    # (P, S): P symmetric SPD, S' S = P (upper S)
         self._ahead: tuple | None = None     # (x, P, dt, Q, prior, factor): `_prepare_prior`
-        self.points = _SigmaPoints(DIM_X, alpha=cfg.sp_alpha, beta=cfg.sp_beta,
-                                   kappa=cfg.sp_kappa, sqrt_method=self._sqrt)
-        self.kf = _BatchedUkf(dim_x=DIM_X, dim_z=R.shape[0], dt=self.dt_nominal,
-                              hx=self._hx, fx=process_model, points=self.points)
-        self.kf.condition = self._conditioned
+        self.kf = UnscentedFilter(DIM_X, fx=process_model, hx=self._hx, sqrt=self._sqrt,
+                                  condition=self._conditioned, alpha=cfg.sp_alpha,
+                                  beta=cfg.sp_beta, kappa=cfg.sp_kappa)
         self.kf.R = R
         self.kf.Q = process_noise(self.dt_nominal, cfg.q_omega, cfg.q_alpha, cfg.q_a,
                                   self.dt_nominal)
@@ -277,7 +210,7 @@ class PlatformUkf:
             P = self.kf.P.copy()                 # a new P: the cached factor is not its own
             P[6:9, 6:9] += np.outer(nu, nu)
             self.kf.P = P
-            self.kf.sigmas_f = self.points.sigma_points(self.kf.x, P)
+            self.kf.sigmas_f = self.kf.sigma_points(self.kf.x, P)
             self.steps_detected += 1
 
     @classmethod

@@ -77,7 +77,8 @@ def test_package_xml_is_a_valid_ament_python_manifest():
     pkg.validate()
     assert pkg.get_build_type() == 'ament_python'
     deps = {d.name for d in pkg.exec_depends}
-    assert {'python3-pymavlink-pip', 'python3-filterpy-pip', 'python3-rosbags-pip'} <= deps
+    assert {'python3-pymavlink-pip', 'python3-rosbags-pip'} <= deps
+    assert 'python3-filterpy-pip' in {d.name for d in pkg.test_depends}   # the filters' oracle
     # every ROS package the code and the launch files import is an exec_depend
     imported = _imported_modules(['coni_tracker', 'sim_bridge', 'launch'])
     assert imported & ROS_PACKAGES <= deps, sorted(imported & ROS_PACKAGES - deps)
