@@ -12,16 +12,11 @@ PX4 stand-in paces its lockstep with it). With `setpoint_mode` attitude, a setpo
 carries an attitude target R_A_Ad (relative to the UAV's attitude) goes as the quaternion
 q_NED_FRD(autopilot attitude) * R_A_Ad (in FRD) with type_mask BODY_RATES_IGNORE (7) and
 the same thrust: the autopilot closes the attitude loop. In: HEARTBEAT (mode, armed, link liveness),
-ODOMETRY (or, from an autopilot without it, LOCAL_POSITION_NED with the latest
-ATTITUDE_QUATERNION), EXTENDED_SYS_STATE (landed), COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER). The
-telemetry it needs it asks for (`stream_rates`, MAV_CMD_SET_MESSAGE_INTERVAL), again while the
-measured rate differs. A simulated autopilot's ground truth (PX4 SITL with SIH streams
-HIL_STATE_QUATERNION from its simulator when asked) is taken too, in the autopilot's local NED
-frame around its GPS_GLOBAL_ORIGIN (`geo.py`; the origin is requested while unknown), stamped
-on arrival (it carries no time): `truth`. Vehicle states carry their sample time on the `now`
-clock, from the autopilot's stamps: `AutopilotClock` maps them onto the `wall` clock (steady,
-so the mapping's drift model holds), and a sample's time on the `now` clock is `now` less its
-age on `wall`. Their age is measured, not assumed.
+COMMAND_ACK, PARAM_VALUE (MPC_THR_HOVER), and the state messages that `telemetry.Telemetry`
+decodes into `vehicle` and `truth` (ODOMETRY or LOCAL_POSITION_NED with ATTITUDE_QUATERNION,
+EXTENDED_SYS_STATE, a simulated autopilot's HIL_STATE_QUATERNION; GPS_GLOBAL_ORIGIN is
+requested while ground truth arrives without it). The telemetry it needs it asks for
+(`stream_rates`, MAV_CMD_SET_MESSAGE_INTERVAL), again while the measured rate differs.
 
 The link (`link.connect`): over UDP, each datagram is parsed on its own, and the link locks
 onto the address of the autopilot's first HEARTBEAT (sending only there, dropping and counting
@@ -31,6 +26,11 @@ Two injected time bases: `now` is the node's clock (simulated time under use_sim
 the setpoint stream lives (watchdog, stream duration before OFFBOARD, state stamps); `wall` is a
 monotonic wall clock for everything the autopilot times (heartbeats, link timeout, command
 timeouts). Nothing here sleeps or spawns threads.
+
+One module for one object: the link, the setpoint watchdog, the pending command and the
+automatic engagement are one state machine (a HEARTBEAT confirms a command and may release
+the engagement, a lost link resets them all, the engagement waits on the watchdog's stream),
+and they read best together; the state decoding is in `telemetry.py`.
 """
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ from coni_tracker.frames import (
 from coni_tracker.px4 import link, mav
 from coni_tracker.px4.clock import AutopilotClock
 from coni_tracker.px4.config import BridgeConfig, parse_stream_rates
-from coni_tracker.px4.geo import local_ned
+from coni_tracker.px4.telemetry import GroundTruth, Telemetry, VehicleState
 from coni_tracker.px4.thrust import ThrustModel
 
 mavlink = mav.mavlink
@@ -70,42 +70,6 @@ WATCHDOG_LOG_PERIOD = 5.0   # s (node clock), least time between two watchdog lo
 STREAM_CHECK_PERIOD = 2.0   # s (wall clock) between two checks of the telemetry rates
 STREAM_TOLERANCE = 0.3      # a stream within this fraction of its requested rate is served
 STREAM_ATTEMPTS = 5         # requests per stream before the bridge reports it unserved
-
-
-@dataclass
-class VehicleState:
-    """What the autopilot last told us (NED/FRD as received; None: not heard yet)."""
-    heartbeat_t: float | None = None
-    custom_mode: int = 0
-    mode: str = 'UNKNOWN'
-    armed: bool = False
-    system_status: int = 0
-    landed: bool | None = None            # EXTENDED_SYS_STATE (None: not reported)
-    q_NED_FRD: np.ndarray | None = None
-    rates_FRD: np.ndarray | None = None
-    attitude_t: float | None = None       # sample time (now clock)
-    p_NED: np.ndarray | None = None
-    v_NED: np.ndarray | None = None
-    position_t: float | None = None       # sample time (now clock)
-    positions: int = 0                    # ODOMETRY or LOCAL_POSITION_NED messages taken
-    odometry: bool = False                # ODOMETRY arrives: it alone gives the state
-
-    @property
-    def offboard(self) -> bool:
-        return mav.px4_mode(self.custom_mode)[0] == mav.MAIN_OFFBOARD
-
-
-@dataclass
-class GroundTruth:
-    """A simulated vehicle's true state (HIL_STATE_QUATERNION) in the autopilot's local NED
-    frame, FRD body; None: not heard yet."""
-    origin: tuple[float, float, float] | None = None      # GPS_GLOBAL_ORIGIN lat, lon, alt
-    q_NED_FRD: np.ndarray | None = None
-    rates_FRD: np.ndarray | None = None
-    p_NED: np.ndarray | None = None
-    v_NED: np.ndarray | None = None
-    t: float | None = None                # arrival on the `now` clock
-    samples: int = 0
 
 
 @dataclass
@@ -165,9 +129,7 @@ class Px4Bridge:
         self.thrust_model = ThrustModel(cfg.hover_throttle, cfg.throttle_min, cfg.throttle_max)
         self.hover_from_autopilot: float | None = None
         self.stats = BridgeStats()
-        self.vehicle = VehicleState()
-        self.truth = GroundTruth()
-        self._origin_wanted = False
+        self.telemetry = Telemetry(self.stats)
         self._next_origin_request = -math.inf
         self.link = 'waiting'              # waiting | up | lost
         self.engage = 'off' if not (cfg.auto_offboard or cfg.auto_arm) else 'waiting'
@@ -182,7 +144,6 @@ class Px4Bridge:
         self._watchdog_logged = -math.inf
         self._watchdog_muted = 0
         self._last_stamp_ms = 0
-        self.clock = AutopilotClock()
         self.streams = parse_stream_rates(cfg.stream_rates)
         self.stream_rates: dict[str, float] = {}      # measured over the last check period
         self._stream_counts: dict[str, int] = dict.fromkeys(self.streams, 0)
@@ -191,6 +152,21 @@ class Px4Bridge:
         self._stream_check_t: float | None = None
         self._log('info', f'thrust model: {self.thrust_model.describe()} '
                           f'(hover throttle from {cfg.hover_throttle_source})')
+
+    @property
+    def vehicle(self) -> VehicleState:
+        """What the autopilot last told us (`telemetry.VehicleState`)."""
+        return self.telemetry.vehicle
+
+    @property
+    def truth(self) -> GroundTruth:
+        """A simulated autopilot's ground truth (`telemetry.GroundTruth`)."""
+        return self.telemetry.truth
+
+    @property
+    def clock(self) -> AutopilotClock:
+        """The autopilot's clock mapped onto the wall clock."""
+        return self.telemetry.clock
 
     @property
     def engaged(self) -> bool:
@@ -339,6 +315,8 @@ class Px4Bridge:
             handler = self._HANDLERS.get(kind)
             if handler is not None:
                 handler(self, now, wall, msg)
+            else:
+                self.telemetry.handle(kind, now, wall, msg)
         if self._udp is not None:
             self.stats.foreign_address = self._udp.foreign_datagrams
             self.stats.send_errors = self._udp.send_errors
@@ -379,85 +357,9 @@ class Px4Bridge:
             self._log('info', f'{p.name}: confirmed by the autopilot')
             self.pending = None
 
-    def _on_attitude(self, now: float, wall: float, m) -> None:
-        if self.vehicle.odometry:
-            return
-        q, rates = self._attitude(m.q1, m.q2, m.q3, m.q4, m)
-        if q is None:
-            return
-        v = self.vehicle
-        v.q_NED_FRD, v.rates_FRD = q, rates
-        v.attitude_t = self._sample_time(m.time_boot_ms * 1e-3, now, wall)
-
-    def _attitude(self, w, x, y, z, m):
-        """(unit q, rates) of a message with a quaternion and roll/pitch/yawspeed, or (None,
-        None) counted as bad."""
-        q = np.array([w, x, y, z], dtype=float)
-        rates = np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float)
-        n = float(np.linalg.norm(q))
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(rates))) or not 0.5 < n < 2.0:
-            self.stats.bad_messages += 1
-            return None, None
-        return q / n, rates
-
-    def _on_local_position(self, now: float, wall: float, m) -> None:
-        if self.vehicle.odometry:
-            return
-        p = np.array([m.x, m.y, m.z], dtype=float)
-        vel = np.array([m.vx, m.vy, m.vz], dtype=float)
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel))):
-            self.stats.bad_messages += 1
-            return
-        v = self.vehicle
-        v.p_NED, v.v_NED = p, vel
-        v.position_t = self._sample_time(m.time_boot_ms * 1e-3, now, wall)
-        v.positions += 1
-
-    def _on_odometry(self, now: float, wall: float, m) -> None:
-        """ODOMETRY in MAV_FRAME_LOCAL_NED, velocity in it or in the body (FRD)."""
-        if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id not in (
-                mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD):
-            self.stats.bad_messages += 1
-            return
-        q, rates = self._attitude(*m.q, m)
-        p = np.array([m.x, m.y, m.z], dtype=float)
-        vel = np.array([m.vx, m.vy, m.vz], dtype=float)
-        if q is None or not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel))):
-            if q is not None:
-                self.stats.bad_messages += 1
-            return
-        if m.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:
-            vel = quat_to_rot(q) @ vel
-        v = self.vehicle
-        v.odometry = True
-        v.p_NED, v.v_NED, v.q_NED_FRD, v.rates_FRD = p, vel, q, rates
-        v.position_t = v.attitude_t = self._sample_time(m.time_usec * 1e-6, now, wall)
-        v.positions += 1
-
-    def _sample_time(self, t_ap: float, now: float, wall: float) -> float:
-        """The sample time on the `now` clock of an autopilot stamp t_ap [s] just received."""
-        return now - (wall - self.clock.observe(t_ap, wall))
-
-    def _on_hil_state(self, now: float, wall: float, m) -> None:
-        """HIL_STATE_QUATERNION: lat/lon 1e-7 deg, alt mm, velocity cm/s, NED/FRD."""
-        q, rates = self._attitude(*m.attitude_quaternion, m)
-        tr = self.truth
-        if tr.origin is None:
-            self._origin_wanted = True
-        if q is None or tr.origin is None:
-            return
-        n, e, d = local_ned(m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, tr.origin)
-        tr.p_NED = np.array([n, e, d])
-        tr.v_NED = np.array([m.vx, m.vy, m.vz], dtype=float) * 0.01
-        tr.q_NED_FRD, tr.rates_FRD, tr.t = q, rates, now
-        tr.samples += 1
-
-    def _on_origin(self, now: float, wall: float, m) -> None:
-        self.truth.origin = (m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)
-
     def _request_origin(self, wall: float) -> None:
         """GPS_GLOBAL_ORIGIN, while ground truth arrives without it (MAV_CMD_REQUEST_MESSAGE)."""
-        if (self.truth.origin is not None or not self._origin_wanted
+        if (self.truth.origin is not None or not self.telemetry.origin_wanted
                 or wall < self._next_origin_request):
             return
         self.conn.mav.command_long_send(self.cfg.target_system, self.cfg.target_component,
@@ -465,12 +367,6 @@ class Px4Bridge:
                                         float(mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN),
                                         0, 0, 0, 0, 0, 0)
         self._next_origin_request = wall + 1.0
-
-    def _on_extended_sys_state(self, now: float, wall: float, m) -> None:
-        states = (mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_IN_AIR,
-                  mavlink.MAV_LANDED_STATE_TAKEOFF, mavlink.MAV_LANDED_STATE_LANDING)
-        if m.landed_state in states:
-            self.vehicle.landed = m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
 
     def _on_ack(self, now: float, wall: float, m) -> None:
         p = self.pending
@@ -514,13 +410,8 @@ class Px4Bridge:
                                   f'parameter hover_throttle = {c.hover_throttle:.3f}')
         self.hover_from_autopilot = value
 
-    _HANDLERS: ClassVar[dict] = {'HEARTBEAT': _on_heartbeat, 'ATTITUDE_QUATERNION': _on_attitude,
-                                 'LOCAL_POSITION_NED': _on_local_position,
-                                 'ODOMETRY': _on_odometry,
-                                 'HIL_STATE_QUATERNION': _on_hil_state,
-                                 'GPS_GLOBAL_ORIGIN': _on_origin,
-                                 'EXTENDED_SYS_STATE': _on_extended_sys_state,
-                                 'COMMAND_ACK': _on_ack, 'PARAM_VALUE': _on_param_value}
+    _HANDLERS: ClassVar[dict] = {'HEARTBEAT': _on_heartbeat, 'COMMAND_ACK': _on_ack,
+                                 'PARAM_VALUE': _on_param_value}
 
     # -- link, watchdog ----------------------------------------------------------------------
     def _check_link(self, wall: float) -> None:
@@ -533,7 +424,7 @@ class Px4Bridge:
                               'state reset, waiting for it at any address')
             if self._udp is not None:
                 self._udp.release()
-            self.vehicle = VehicleState()
+            self.telemetry.vehicle = VehicleState()
             self.pending = None
             self.hover_from_autopilot = None
             self._next_param_request = -math.inf
