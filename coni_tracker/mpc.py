@@ -27,6 +27,9 @@ initial state and the affine term, forms f and solves. When the unconstrained mi
 satisfies every constraint it is the exact QP solution (the problem is convex) and costs two
 triangular solves; otherwise OSQP, set up once, solves it: each
 such step updates only P's values and the q, l, u vectors.
+
+One module for one object: the model (eq. 3.1), its discretisation, the condensed QP and its
+solution are one pipeline over the same matrices, and read best beside the paper's section 4.
 """
 from __future__ import annotations
 

@@ -32,6 +32,9 @@ MAV_CMD_SET_MESSAGE_INTERVAL (interval -1: off, 0: default) up to PX4's caps (`M
 HIL_STATE_QUATERNION, the simulated vehicle's truth as PX4 SITL with SIH sends it when asked
 (off by default; no timestamp; position as latitude and longitude around `ORIGIN`), and
 GPS_GLOBAL_ORIGIN on MAV_CMD_REQUEST_MESSAGE complete it.
+
+One module for one object: the endpoint's mode, arming, failsafe, command and telemetry
+handling are one state machine standing for PX4's commander, as one piece.
 """
 from __future__ import annotations
 

@@ -49,6 +49,10 @@ UAV link (`uav_link`):
            and the simulation is paced by that clock (not the monotonic one, which a clock
            adjustment leaves apart from the stamps) and never slips behind it. The graph is
            ready once odometry has arrived. The simulator's own UAV is not integrated.
+
+One node, one module: its interface (declared in `__init__`, its parameters typed in
+`sim_config.py`), its lockstep and real-time pacing and its UAV links share the simulator's
+state; the physics is `sim_bridge.simulator`'s.
 """
 from __future__ import annotations
 

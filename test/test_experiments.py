@@ -10,7 +10,7 @@ from coni_tracker.config import VARIANTS, ControllerConfig
 from coni_tracker.mpc import platform_model
 from coni_tracker.scheduling import GainScheduler
 from coni_tracker.tools import experiments as ex
-from coni_tracker.tools import report
+from coni_tracker.tools import report, report_plots
 from coni_tracker.types import PlatformEstimate
 
 RNG = np.random.default_rng(3)
@@ -174,11 +174,11 @@ def test_csv_and_figures_from_synthetic_records(tmp_path):
     path = report.write_csv(recs, tmp_path / 'x.csv')
     rows = list(csv.DictReader(open(path)))
     assert len(rows) == len(recs) and '_series' not in rows[0] and float(rows[0]['v']) == 0.3
-    figures = report.plot_sweep(recs, tmp_path)
-    figures.append(report.plot_ablation([rec(c, 'full') for c in report.CONDITIONS],
+    figures = report_plots.plot_sweep(recs, tmp_path)
+    figures.append(report_plots.plot_ablation([rec(c, 'full') for c in report.CONDITIONS],
                                         [('full', 1.0), ('full', 4.0)], tmp_path / 'a.png'))
     t = np.linspace(0, 1, 11)
-    figures.append(report.plot_cases({('case1_linear_accel', 'full'): (t, t)},
+    figures.append(report_plots.plot_cases({('case1_linear_accel', 'full'): (t, t)},
                                      tmp_path / 'c.png'))
     assert all(p.stat().st_size > 1000 for p in figures)
 

@@ -26,6 +26,10 @@ every setpoint); `autopilot` waits for the autopilot to fly the setpoints
 (/uav/mavlink/engaged, /uav/mavlink/landed from mavlink_bridge_node, std_msgs/Bool latched)
 and takes off or takes over through `coni_tracker.engagement.FlightSupervisor`: idle setpoints
 before, spool-up on the ground, approach, track.
+
+One node, one module: its interface (declared in `__init__`), the tick's state machine
+(the grid, waiting for a tick's inputs, restarts on a new time base) and its status and
+diagnostics share the same state and read best together; the controller itself is the core's.
 """
 from __future__ import annotations
 

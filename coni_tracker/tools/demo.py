@@ -20,6 +20,9 @@ scenario, then lands (MAV_CMD_NAV_LAND) and the demo waits for the disarm. An au
 in real time: in this mode every node runs on the system clock (no /clock, no lockstep), the
 controller waits for the autopilot to fly its setpoints and takes off (mpc_node `engagement:
 autopilot`), and the loop latency is compensated as measured.
+
+One module for one tool: its arguments, the set-up, the flight and the report are one
+command's flow, each step a function of its own (`prepare`, `fly`, `report`).
 """
 from __future__ import annotations
 

@@ -15,6 +15,9 @@ Experiments (paper section 5):
 Each run is one job (scenario, variant, seed, noise scale) in a worker process; a job returns
 its metrics only (and, for the few case plots, the error series). `all` runs every experiment
 once and reuses runs shared between them.
+
+One module for one tool: the experiments' plans, their jobs and the pages they write are
+one command's flow (the tables are in `report`, the figures in `report_plots`).
 """
 from __future__ import annotations
 
@@ -34,7 +37,7 @@ import numpy as np
 from coni_tracker.config import VARIANTS, ControllerConfig, load_controller_config
 from coni_tracker.params import ConfigError, replace
 from coni_tracker.runtime import limit_blas_threads
-from coni_tracker.tools import report
+from coni_tracker.tools import report, report_plots
 from coni_tracker.tools.progress import progress_bar
 from coni_tracker.tools.report import CASES, CONDITIONS
 
@@ -332,12 +335,12 @@ def write_outputs(name: str, records: list[dict], out: Path, plan: Plan, meta: s
     series = {(r['scenario'], r['variant']): r['_series'] for r in records if '_series' in r}
     if name == 'ablation':
         arms = [(v, 1.0) for v in ABLATION_VARIANTS] + [('full', NOISY_SCALE)]
-        report.plot_ablation(records, arms, out / 'ablation_rmse.png')
+        report_plots.plot_ablation(records, arms, out / 'ablation_rmse.png')
     elif name == 'cases':
-        report.plot_cases(series, out / 'cases_error.png', CASES, PLOT_VARIANTS)
+        report_plots.plot_cases(series, out / 'cases_error.png', CASES, PLOT_VARIANTS)
     elif name == 'sweep':
         for metric in ('rmse', 'ss_rmse'):
-            report.plot_sweep(records, out, SWEEP_VARIANTS, how='max', metric=metric)
+            report_plots.plot_sweep(records, out, SWEEP_VARIANTS, how='max', metric=metric)
     failed = [r for r in records if r.get('error')]
     text = f'## {TITLES[name]}\n\n{meta}\n\n' + experiment_markdown(name, records, series, plan)
     if failed:
