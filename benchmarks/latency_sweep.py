@@ -6,8 +6,9 @@
 
 A total latency L is split between the relative-state delivery (`relative.latency` = split L)
 and the actuation (`uav.command_latency` = (1 - split) L), both modelled in world truth by the
-simulator. `--compensate` tells the controller the true total (`mpc.latency` = L), plus
-`--extra-ms`; `--relative-rate` sets the relative-state sample rate (PX4 telemetry: ~50 Hz).
+simulator. The controller measures the relative state's age from its stamps at every step;
+`--compensate` tells it the actuation part (`mpc.latency` = (1 - split) L), plus `--extra-ms`;
+`--relative-rate` sets the relative-state sample rate (PX4 telemetry: ~50 Hz).
 Prints one row per scenario and latency: RMSE, max error, violation fraction (clipped
 setpoints, solver fallbacks, tilt beyond the limit) and the fraction of steps whose roll or
 pitch rate command sits at the rate limit (bang-bang attitude control when it is large).
@@ -37,7 +38,7 @@ def run_point(job):
     scenario = load_scenario(scenario_name, sc_over)
     over = dict(overrides)
     if compensate:
-        over['mpc.latency'] = L + 1e-3 * extra_ms
+        over['mpc.latency'] = max((1.0 - split) * L + 1e-3 * extra_ms, 0.0)
     cfg = load_controller_config(overrides=over)
     r = run_closed_loop(scenario, cfg)
     rates = np.abs(r.series['rates'][:, :2])
@@ -54,7 +55,7 @@ def main() -> None:
     p.add_argument('--split', type=float, default=0.5,
                    help='fraction of the latency on the measurement side (rest: actuation)')
     p.add_argument('--compensate', action='store_true',
-                   help='set the controller\'s mpc.latency to the true total')
+                   help='set the controller\'s mpc.latency to the true actuation delay')
     p.add_argument('--extra-ms', type=float, default=0.0,
                    help='with --compensate: add this to mpc.latency [ms]')
     p.add_argument('--relative-rate', type=float,
