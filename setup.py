@@ -41,6 +41,7 @@ setup(
             'ros-jazzy-diagnostic-msgs',
             'ros-jazzy-rosgraph-msgs',
             'ros-jazzy-std-srvs',
+            'ros-jazzy-visualization-msgs',
             'foxglove-sdk>=0.30',          # coni-tracker-demo --foxglove PORT
         ],
         # mcap-ros2-support: an independent check of the recorded bags; colcon: the build test;

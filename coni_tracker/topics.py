@@ -28,6 +28,7 @@ REFERENCE = 'uav/reference'                            # geometry_msgs/PoseStamp
 SETPOINT = 'uav/cmd/rate_thrust'                       # geometry_msgs/TwistStamped, frame uav
 ATTITUDE_TARGET = 'uav/cmd/attitude'                   # QuaternionStamped R_A_Ad, frame uav
 MPC_PREDICTION = 'uav/mpc/prediction'                  # nav_msgs/Path in G, the MPC's plan
+MPC_MARKERS = 'uav/mpc/markers'     # visualization_msgs/MarkerArray in G: reference, UAV, UGV
 MPC_STATUS = 'uav/mpc/status'                          # diagnostic_msgs/DiagnosticArray per step
 MPC_CONFIG = 'uav/mpc/config'                          # std_msgs/String (YAML), latched
 SIM_UGV_ODOM = '/sim/ugv/odom'                         # nav_msgs/Odometry truth in world
@@ -64,7 +65,7 @@ __all__ = [
     'ATTITUDE_TARGET', 'CLOCK', 'CONFIDENCE', 'DIAGNOSTICS', 'ESTIMATE_ACCEL',
     'ESTIMATE_TWIST', 'MAVLINK_ARMED', 'MAVLINK_ENGAGED', 'MAVLINK_LANDED', 'MAVLINK_MODE',
     'MAVLINK_NS', 'MAVLINK_ODOM', 'MAVLINK_TRUTH', 'MEASURED_ACCEL', 'MEASURED_IMU',
-    'MPC_CONFIG', 'MPC_PREDICTION', 'MPC_STATUS', 'PREVIEW_ACCEL', 'PREVIEW_TWIST',
+    'MPC_CONFIG', 'MPC_MARKERS', 'MPC_PREDICTION', 'MPC_STATUS', 'PREVIEW_ACCEL', 'PREVIEW_TWIST',
     'REFERENCE', 'RELATIVE_ODOM', 'SETPOINT', 'SIM_SCENARIO', 'SIM_UAV_ODOM',
     'SIM_UGV_ACCEL', 'SIM_UGV_ODOM', 'UAV_FRAME', 'UGV_FRAME', 'UGV_IMU', 'UGV_IMU_FRAME',
     'WORLD_FRAME', 'absolute'

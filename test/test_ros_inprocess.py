@@ -27,6 +27,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
+from visualization_msgs.msg import Marker, MarkerArray
 
 from coni_tracker.config import ControllerConfig
 from coni_tracker.nodes import interface
@@ -59,6 +60,9 @@ def collector(ctx, msgs):
                                  lambda m, topic=topic: msgs[topic].append(m), qos)
     node.create_subscription(Path, interface.MPC_PREDICTION,
                              lambda m: msgs[interface.MPC_PREDICTION].append(m),
+                             QoSProfile(depth=1000))
+    node.create_subscription(MarkerArray, interface.MPC_MARKERS,
+                             lambda m: msgs[interface.MPC_MARKERS].append(m),
                              QoSProfile(depth=1000))
     for msg_type, topic in ((Imu, interface.UGV_IMU), (Odometry, interface.RELATIVE_ODOM)):
         node.create_subscription(msg_type, topic,    # a default (reliable) subscriber: REP-2003
@@ -105,6 +109,7 @@ def ros_run(request):
     series, metrics, _ = analyze(msgs)
     counts = {k: len(v) for k, v in msgs.items()}
     counts['paths'] = msgs[interface.MPC_PREDICTION]
+    counts['markers'] = msgs[interface.MPC_MARKERS]
     return series, metrics, wall, counters, counts
 
 
@@ -141,6 +146,27 @@ def test_the_predicted_path_is_published_at_10_hz_and_starts_at_the_next_state(r
             p = first.pose.position
             errors.append(np.linalg.norm(np.array([p.x, p.y, p.z]) - truth[t1]))
     assert len(errors) > 0.8 * (len(paths) - 5) and np.median(errors) < 0.05
+
+
+def test_the_scene_markers_show_the_reference_the_uav_where_it_is_and_the_ugv(ros_run):
+    series, arrays = ros_run[0], ros_run[4]['markers']
+    assert len(arrays) == pytest.approx(DURATION / 0.1, abs=2)
+    truth = {round(t, 4): p for t, p in zip(series['t'], series['p_G_A'], strict=True)}
+    p_ref = series['p_ref'][-1]
+    errors = []
+    for array in arrays[5:]:
+        ref, uav, ugv = array.markers
+        assert [m.id for m in array.markers] == [0, 1, 2]
+        assert {m.header.frame_id for m in array.markers} == {interface.UGV_FRAME}
+        assert (ref.type, uav.type, ugv.type) == (Marker.SPHERE, Marker.ARROW, Marker.CUBE)
+        assert uav.action == Marker.ADD
+        p = ref.pose.position
+        assert np.allclose([p.x, p.y, p.z], p_ref, atol=1e-9)
+        t = round(uav.header.stamp.sec + uav.header.stamp.nanosec * 1e-9, 4)
+        if t in truth:              # the newest relative state: at most a period old
+            p = uav.pose.position
+            errors.append(np.linalg.norm(np.array([p.x, p.y, p.z]) - truth[t]))
+    assert len(errors) > 0.8 * (len(arrays) - 5) and np.median(errors) < 0.05
 
 
 def test_the_graph_publishes_finite_setpoints_and_estimates(ros_run):

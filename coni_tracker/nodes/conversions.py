@@ -43,9 +43,10 @@ try:  # writers only: the readers below must work without a ROS install
     )
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu
+    from visualization_msgs.msg import Marker, MarkerArray
 except ImportError:  # pragma: no cover - exercised only on machines without ROS messages
     Time = AccelStamped = AccelWithCovarianceStamped = TwistStamped = None
-    TwistWithCovarianceStamped = Odometry = Imu = None
+    TwistWithCovarianceStamped = Odometry = Imu = Marker = MarkerArray = None
 
 UNKNOWN_VARIANCE = 1e6
 """Diagonal of a covariance block that is not estimated (e.g. the UGV's linear velocity)."""
@@ -320,3 +321,36 @@ def platform_truth_msg(t: float, a_app_G, alpha_G, frame_id: str):
     set_vec(m.accel.linear, a_app_G)
     set_vec(m.accel.angular, alpha_G)
     return m
+
+
+SCENE_NS = 'coni_tracker'
+"""Namespace of the scene markers; ids: 0 the reference, 1 the UAV, 2 the UGV."""
+
+
+def scene_markers(t: float, frame_id: str, p_ref_G, state: RelativeState | None):
+    """The scene in G as a visualization_msgs/MarkerArray (RViz, Foxglove): the reference (a
+    green sphere at p_ref_G), the UAV (a blue arrow along its body x at p_G_A with q_G_A;
+    deleted while no relative state is known) and the UGV (a nominal 1.2 x 0.8 x 0.4 m grey box
+    at G's origin). Each
+    message replaces the previous one (same namespace and ids)."""
+    def marker(mid: int, kind: int, scale, rgba, p=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0)):
+        m = Marker()
+        m.header.stamp = sec_to_stamp(t)
+        m.header.frame_id = frame_id
+        m.ns, m.id, m.type, m.action = SCENE_NS, mid, kind, Marker.ADD
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in p)
+        set_quat(m.pose.orientation, np.asarray(q, dtype=float))
+        m.scale.x, m.scale.y, m.scale.z = scale
+        m.color.r, m.color.g, m.color.b, m.color.a = rgba
+        return m
+    markers = [marker(0, Marker.SPHERE, (0.15, 0.15, 0.15), (0.1, 0.8, 0.1, 0.8), p_ref_G)]
+    if state is None:
+        gone = marker(1, Marker.ARROW, (0.5, 0.08, 0.08), (0.2, 0.4, 1.0, 1.0))
+        gone.action = Marker.DELETE
+        markers.append(gone)
+    else:
+        markers.append(marker(1, Marker.ARROW, (0.5, 0.08, 0.08), (0.2, 0.4, 1.0, 1.0),
+                              state.p_G_A, state.q_G_A))
+    markers.append(marker(2, Marker.CUBE, (1.2, 0.8, 0.4), (0.5, 0.5, 0.5, 0.6)))
+    return MarkerArray(markers=markers)
+

@@ -52,6 +52,7 @@ from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64, String
+from visualization_msgs.msg import MarkerArray
 
 from coni_tracker.controller import CgsMpcController
 from coni_tracker.engagement import FlightSupervisor
@@ -64,6 +65,7 @@ from coni_tracker.nodes.conversions import (
     finite,
     reference_from_pose,
     relative_state_from_odom,
+    scene_markers,
     sec_to_stamp,
     set_quat,
     setpoint_to_msg,
@@ -121,8 +123,9 @@ class MpcNode(DiagnosedNode):
                                       'publish the per-step status on /uav/mpc/status')
         self.prediction_period = declare(
             self, 'prediction_period', 0.1, 'period of the MPC\'s predicted path on '
-            '/uav/mpc/prediction (nav_msgs/Path in the UGV frame, for RViz or Foxglove; '
-            'published only while subscribed); 0: never', lo=0.0, hi=10.0, unit='s')
+            '/uav/mpc/prediction (nav_msgs/Path) and of the scene on /uav/mpc/markers '
+            '(visualization_msgs/MarkerArray), both in the UGV frame for RViz or Foxglove and '
+            'published only while subscribed; 0: never', lo=0.0, hi=10.0, unit='s')
         self.publish_attitude = declare(
             self, 'publish_attitude', False, 'publish each MPC step\'s attitude target on '
             '/uav/cmd/attitude (before the setpoint, same stamp; for an attitude-target '
@@ -170,6 +173,9 @@ class MpcNode(DiagnosedNode):
         self._step_status = StepStatus(self, 'mpc_step', self.frame_id)
         self.pub_prediction = self.create_publisher(Path, interface.MPC_PREDICTION,
                                                     interface.COMMAND_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, interface.MPC_MARKERS,
+                                                 interface.COMMAND_QOS)
+        self._relative = None                       # the newest accepted relative state
         self._next_prediction = -math.inf
         self.pub_status = self.create_publisher(DiagnosticArray, interface.MPC_STATUS,
                                                 interface.COMMAND_QOS)
@@ -277,6 +283,7 @@ class MpcNode(DiagnosedNode):
             self._restart('relative-state time went back for good')
             accepted = self.controller.set_relative_state(rs)
         if accepted:
+            self._relative = rs
             self.rel_in.accept(rs.t, self.now())
         else:
             self.rel_in.drop()
@@ -377,6 +384,7 @@ class MpcNode(DiagnosedNode):
         self.platform_halves.clear()
         self._pending = None
         self._last_k = None
+        self._relative = None
         self._wait_timer.cancel()
 
     def _tick(self, now: float) -> None:
@@ -462,10 +470,13 @@ class MpcNode(DiagnosedNode):
         if self.publish_status and self.pub_status.get_subscription_count():
             self._publish_status(t, sp, 1e3 * (wall - self._pending_wall))
         due = self._next_prediction
-        if (self.prediction_period > 0.0 and not due - 2 * self.prediction_period < t < due
-                and rep.solution is not None and self.pub_prediction.get_subscription_count()):
+        if self.prediction_period > 0.0 and not due - 2 * self.prediction_period < t < due:
             self._next_prediction = t + self.prediction_period
-            self.pub_prediction.publish(self._prediction(t, rep.solution))
+            if rep.solution is not None and self.pub_prediction.get_subscription_count():
+                self.pub_prediction.publish(self._prediction(t, rep.solution))
+            if self.pub_markers.get_subscription_count():
+                self.pub_markers.publish(scene_markers(t, self.frame_id, self.p_ref,
+                                                       self._relative))
         ctrl.prepare()       # the next step's QP, now that the setpoint is out
 
     def _prediction(self, t: float, sol) -> Path:
