@@ -329,13 +329,14 @@ SCENE_NS = 'coni_tracker'
 
 def scene_markers(t: float, frame_id: str, p_ref_G, state: RelativeState | None):
     """The scene in G as a visualization_msgs/MarkerArray (RViz, Foxglove): the reference (a
-    green sphere at p_ref_G), the UAV (a blue arrow along its body x at p_G_A with q_G_A;
-    deleted while no relative state is known) and the UGV (a nominal 1.2 x 0.8 x 0.4 m grey box
-    at G's origin). Each
-    message replaces the previous one (same namespace and ids)."""
-    def marker(mid: int, kind: int, scale, rgba, p=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0)):
+    green sphere at p_ref_G), the UAV (a blue arrow along its body x at p_G_A with q_G_A,
+    stamped with the state's time; deleted while no relative state is known) and the UGV (a
+    nominal 1.2 x 0.8 x 0.4 m grey box at G's origin). Each message replaces the previous one
+    (same namespace and ids)."""
+    def marker(mid: int, kind: int, scale, rgba, p=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0),
+               stamp: float = t):
         m = Marker()
-        m.header.stamp = sec_to_stamp(t)
+        m.header.stamp = sec_to_stamp(stamp)
         m.header.frame_id = frame_id
         m.ns, m.id, m.type, m.action = SCENE_NS, mid, kind, Marker.ADD
         m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in p)
@@ -350,7 +351,7 @@ def scene_markers(t: float, frame_id: str, p_ref_G, state: RelativeState | None)
         markers.append(gone)
     else:
         markers.append(marker(1, Marker.ARROW, (0.5, 0.08, 0.08), (0.2, 0.4, 1.0, 1.0),
-                              state.p_G_A, state.q_G_A))
+                              state.p_G_A, state.q_G_A, stamp=state.t))
     markers.append(marker(2, Marker.CUBE, (1.2, 0.8, 0.4), (0.5, 0.5, 0.5, 0.6)))
     return MarkerArray(markers=markers)
 
