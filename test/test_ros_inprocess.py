@@ -133,27 +133,32 @@ def test_a_reliable_subscriber_gets_the_sensor_streams(ros_run):
     assert counts[f'reliable {interface.RELATIVE_ODOM}'] > 0.9 * 100 * DURATION
 
 
+def _errors_from_truth(series, stamped_positions) -> list[float]:
+    """|p - p_G_A(t)| of each (stamp msg, geometry_msgs/Point) whose stamp is a truth sample."""
+    truth = {round(t, 4): p for t, p in zip(series['t'], series['p_G_A'], strict=True)}
+    errors = []
+    for stamp, p in stamped_positions:
+        t = round(stamp.sec + stamp.nanosec * 1e-9, 4)
+        if t in truth:
+            errors.append(np.linalg.norm(np.array([p.x, p.y, p.z]) - truth[t]))
+    return errors
+
+
 def test_the_predicted_path_is_published_at_10_hz_and_starts_at_the_next_state(ros_run):
     series, paths = ros_run[0], ros_run[4]['paths']
     assert len(paths) == pytest.approx(DURATION / 0.1, abs=2)
-    truth = {round(t, 4): p for t, p in zip(series['t'], series['p_G_A'], strict=True)}
-    errors = []
     for path in paths[5:]:
         assert path.header.frame_id == interface.UGV_FRAME and len(path.poses) == 60
-        first = path.poses[0]
-        t1 = round(first.header.stamp.sec + first.header.stamp.nanosec * 1e-9, 4)
-        if t1 in truth:             # one control period ahead: where the UAV then was
-            p = first.pose.position
-            errors.append(np.linalg.norm(np.array([p.x, p.y, p.z]) - truth[t1]))
+    # one control period ahead: where the UAV then was
+    errors = _errors_from_truth(series, [(path.poses[0].header.stamp,
+                                          path.poses[0].pose.position) for path in paths[5:]])
     assert len(errors) > 0.8 * (len(paths) - 5) and np.median(errors) < 0.05
 
 
 def test_the_scene_markers_show_the_reference_the_uav_where_it_is_and_the_ugv(ros_run):
     series, arrays = ros_run[0], ros_run[4]['markers']
     assert len(arrays) == pytest.approx(DURATION / 0.1, abs=2)
-    truth = {round(t, 4): p for t, p in zip(series['t'], series['p_G_A'], strict=True)}
     p_ref = series['p_ref'][-1]
-    errors = []
     for array in arrays[5:]:
         ref, uav, ugv = array.markers
         assert [m.id for m in array.markers] == [0, 1, 2]
@@ -162,10 +167,9 @@ def test_the_scene_markers_show_the_reference_the_uav_where_it_is_and_the_ugv(ro
         assert uav.action == Marker.ADD
         p = ref.pose.position
         assert np.allclose([p.x, p.y, p.z], p_ref, atol=1e-9)
-        t = round(uav.header.stamp.sec + uav.header.stamp.nanosec * 1e-9, 4)
-        if t in truth:              # the newest relative state: at most a period old
-            p = uav.pose.position
-            errors.append(np.linalg.norm(np.array([p.x, p.y, p.z]) - truth[t]))
+    # the UAV at the relative state's stamp: where the UAV then was
+    errors = _errors_from_truth(series, [(a.markers[1].header.stamp, a.markers[1].pose.position)
+                                         for a in arrays[5:]])
     assert len(errors) > 0.8 * (len(arrays) - 5) and np.median(errors) < 0.05
 
 
