@@ -36,7 +36,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 
 from coni_tracker.nodes import interface
-from coni_tracker.nodes.conversions import quat, reference_from_pose, stamp_ns, vec
+from coni_tracker.nodes.conversions import quat, reference_from_pose, stamp_to_sec, vec
 
 TF_TOPIC = '/tf'
 
@@ -86,7 +86,6 @@ class LiveView(Node):
             rotation=Quaternion(x=q.x, y=q.y, z=q.z, w=q.w))]))
 
     def _on_relative(self, m: Odometry) -> None:
-        t_ns = stamp_ns(m.header.stamp)
         p = vec(m.pose.pose.position)
         ts = _timestamp(m.header.stamp)
         self.ch_pose.log(PoseInFrame(timestamp=ts, frame_id=m.header.frame_id,
@@ -94,7 +93,7 @@ class LiveView(Node):
         self.ch_ref.log(PoseInFrame(timestamp=ts, frame_id=m.header.frame_id,
                                     pose=_pose(self.p_ref_G, (1.0, 0.0, 0.0, 0.0))))
         e = p - self.p_ref_G
-        self.ch_track.log({'t': t_ns * 1e-9, 'error': float(np.linalg.norm(e)),
+        self.ch_track.log({'t': stamp_to_sec(m.header.stamp), 'error': float(np.linalg.norm(e)),
                            'ex': float(e[0]), 'ey': float(e[1]), 'ez': float(e[2])})
 
     def _on_reference(self, m: PoseStamped) -> None:
@@ -108,9 +107,8 @@ class LiveView(Node):
                                       frame_id=m.header.frame_id, poses=poses))
 
     def _on_setpoint(self, m: TwistStamped) -> None:
-        t_ns = stamp_ns(m.header.stamp)
         w = m.twist.angular
-        self.ch_setpoint.log({'t': t_ns * 1e-9, 'thrust': m.twist.linear.z,
+        self.ch_setpoint.log({'t': stamp_to_sec(m.header.stamp), 'thrust': m.twist.linear.z,
                               'roll_rate': w.x, 'pitch_rate': w.y, 'yaw_rate': w.z})
 
     def destroy_node(self):
