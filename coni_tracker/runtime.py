@@ -3,8 +3,8 @@
 The controller's matrices are small (<= 75 x 75); multi-threaded BLAS on them costs more in
 thread hand-off than it gains, and on a loaded 2-core computer it was measured 7x slower
 (scipy's DARE: 5.0 ms vs 0.7 ms). Entry points call `limit_blas_threads` and `die_with_parent`
-once at start-up and `settle_before_loop` once the nodes are built; `run_realtime` puts the
-loop's thread ahead of every normal process.
+once at start-up and `settle_before_loop` once the nodes are built; `run_realtime` puts every
+thread of the process ahead of every normal process.
 """
 import argparse
 import ctypes
@@ -63,10 +63,9 @@ def run_realtime(priority: int) -> int:
     A thread then runs the moment it is ready (a timer due, a message in), ahead of every
     normal process however busy the computer is, and keeps the CPU until it waits again. All
     threads, not only the executor's: a message reaches a callback through the middleware's
-    receive threads, and a receive thread left at the normal policy waits for a CPU behind the
-    other processes while the executor's timers go on (a bridge whose watchdog finds no
-    setpoint that is in fact queued in its own process). Threads started later inherit the
-    policy. Raises PermissionError without root, CAP_SYS_NICE or an rtprio limit
+    receive threads, and a receive thread left at the normal policy would wait for a CPU
+    behind the other processes while the executor's timers go on. Threads started later
+    inherit the policy. Raises PermissionError without root, CAP_SYS_NICE or an rtprio limit
     (limits.conf) of at least `priority`."""
     if not 1 <= priority <= RT_PRIORITY_MAX:
         raise ValueError(f'real-time priority {priority}: not in [1, {RT_PRIORITY_MAX}]')
