@@ -6,7 +6,7 @@
 # Calibrate hover_throttle with `coni-tracker-thrust-cal BAG` (README, "Thrust model and calibration").
 # Every key is optional; `ros2 param describe` shows descriptions, units and ranges.
 
-mavlink_bridge:
+/**/mavlink_bridge:
   ros__parameters:
     url: 'udpin:127.0.0.1:14540'              # pymavlink syntax; PX4 SITL's offboard link
     source_system: 1                          # our MAVLink system id

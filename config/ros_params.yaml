@@ -16,6 +16,10 @@
 # the launch files and coni-tracker-launch set them from config/launch/<deployment>.yaml
 # (after this file, so they win), coni-tracker-demo from its options. To run a node by hand,
 # add them or pass -p (e.g. -p use_sim_time:=true).
+#
+# Sections are keyed /**/<node name>: they apply to the node in any namespace (a stack under
+# namespace:=uav1 is /uav1/mpc, which a bare `mpc:` key would not match); /uav1/mpc: sets one
+# UAV's node only.
 
 /**:
   ros__parameters:
@@ -26,15 +30,15 @@
         lever_arm: [0.3, 0.0, 0.2]    # IMU position r_G in the UGV frame [m]: the vehicle's
         mount_rpy: [0.0, 0.0, 0.0]    # IMU mounting R_G_IMU as roll, pitch, yaw [rad]
 
-imu_preprocessor:
+/**/imu_preprocessor:
   ros__parameters:
     stale_timeout: 0.05               # [s] IMU older than this is reported stale
 
-ukf:
+/**/ukf:
   ros__parameters:
     stale_timeout: 0.05               # [s]
 
-mpc:
+/**/mpc:
   ros__parameters:
     reference_position: [0.0, 0.0, 1.5]   # hover point p_G_A [m] until /uav/reference arrives
     reference_yaw: 0.0                    # [rad]
@@ -47,7 +51,7 @@ mpc:
         horizon: 60                       # Np [steps]
         control_horizon: 25               # Nc [steps]
 
-sim:
+/**/sim:
   ros__parameters:
     duration: 0.0                     # [s] 0: the scenario's
     period: 0.01                      # [s] lockstep step: must equal controller.mpc.dt

@@ -45,7 +45,7 @@ def make(ctx, **overrides):
 
 def test_params_file_restates_the_defaults():
     data = yaml.safe_load((ROOT / 'config' / 'mavlink_bridge.yaml').read_text())
-    assert data['mavlink_bridge']['ros__parameters'] == to_dict(BridgeConfig())
+    assert data['/**/mavlink_bridge']['ros__parameters'] == to_dict(BridgeConfig())
 
 
 @pytest.mark.parametrize('overrides, name', [

@@ -195,15 +195,15 @@ def test_launch_files_start_the_shipped_executables(monkeypatch, name, composed,
             if kw['executable'] == 'composed_node':
                 assert kw['arguments'][0] == '--no-sim' and 'name' not in kw
             else:
-                assert kw['name'] in sections       # its section of the params file
-            mpc = settings['mpc']['ros__parameters']
+                assert f'/**/{kw["name"]}' in sections       # its section of the params file
+            mpc = settings['/**/mpc']['ros__parameters']
             every = settings['/**']['ros__parameters']
             assert every['use_sim_time'] is (name == 'sim.launch.py')
             assert mpc['lockstep'] is (mode == 'lockstep')
             assert (mpc.get('engagement') == 'autopilot') is (name == 'px4.launch.py')
             if kw['executable'] == 'sim_node':
-                assert settings['sim']['ros__parameters']['mode'] == mode
-                assert settings['sim']['ros__parameters']['use_sim_time'] is False   # /clock
+                assert settings['/**/sim']['ros__parameters']['mode'] == mode
+                assert settings['/**/sim']['ros__parameters']['use_sim_time'] is False   # /clock
                 assert kw['parameters'][2] == {'scenario': 'high_dynamic'}
 
 

@@ -7,7 +7,12 @@ pytest.importorskip('rclpy')
 
 import ros_support
 
-from coni_tracker.tools.launcher import ProcessGroup, default_params_file, start_onboard
+from coni_tracker.tools.launcher import (
+    ProcessGroup,
+    default_params_file,
+    settings_file,
+    start_onboard,
+)
 
 ros_support.isolate()
 EXPECTED_PUB = {'/uav7/uav/cmd/rate_thrust', '/uav7/uav/mpc/status', '/uav7/uav/mpc/config',
@@ -18,7 +23,8 @@ EXPECTED_SUB = {'/uav7/uav/relative/odom', '/uav7/uav/reference'}
 def test_the_onboard_stack_in_a_namespace_keeps_the_shared_topics_global(tmp_path):
     group = ProcessGroup(log_dir=tmp_path)
     onboard, = start_onboard(group, ['-r', '__ns:=/uav7', '--params-file',
-                                     str(default_params_file())])
+                                     str(default_params_file()), '--params-file',
+                                     str(settings_file('sim', 'lockstep'))])
     stack = group.procs[onboard].popen
     try:
         with ros_support.ros_context() as ctx:
@@ -44,6 +50,7 @@ def test_the_onboard_stack_in_a_namespace_keeps_the_shared_topics_global(tmp_pat
                     break
                 time.sleep(0.5)
             mpc_pub, mpc_sub, pre_sub = seen()
+            lockstep = _parameter(node, ctx, '/uav7/mpc', 'lockstep')
             node.destroy_node()
     finally:
         group.stop()
@@ -52,3 +59,19 @@ def test_the_onboard_stack_in_a_namespace_keeps_the_shared_topics_global(tmp_pat
     assert '/uav7/diagnostics' not in mpc_pub
     assert '/ugv/imu' in pre_sub                      # the UGV's own IMU: one for every UAV
     assert not any(t.startswith('/uav/') for t in mpc_pub | mpc_sub | pre_sub)
+    assert lockstep is True      # the launch settings' /**/mpc section reached /uav7/mpc
+
+
+def _parameter(node, ctx, fqn: str, name: str):
+    """The value of parameter `name` of node `fqn`, through its get_parameters service."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.executors import SingleThreadedExecutor
+    client = node.create_client(GetParameters, f'{fqn}/get_parameters')
+    assert client.wait_for_service(timeout_sec=30.0), f'{fqn}/get_parameters'
+    future = client.call_async(GetParameters.Request(names=[name]))
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.spin_until_future_complete(future, timeout_sec=30.0)
+    executor.remove_node(node)
+    value = future.result().values[0]
+    return value.bool_value

@@ -4,6 +4,6 @@
   ros__parameters:
     use_sim_time: false
 
-mpc:
+/**/mpc:
   ros__parameters:
     lockstep: false

@@ -5,7 +5,7 @@
   ros__parameters:
     use_sim_time: false
 
-mpc:
+/**/mpc:
   ros__parameters:
     lockstep: false
     engagement: autopilot

@@ -4,11 +4,11 @@
   ros__parameters:
     use_sim_time: true
 
-mpc:
+/**/mpc:
   ros__parameters:
     lockstep: true
 
-sim:
+/**/sim:
   ros__parameters:
     use_sim_time: false               # it publishes /clock
     mode: lockstep

@@ -5,11 +5,11 @@
   ros__parameters:
     use_sim_time: true
 
-mpc:
+/**/mpc:
   ros__parameters:
     lockstep: false
 
-sim:
+/**/sim:
   ros__parameters:
     use_sim_time: false               # it publishes /clock
     mode: realtime

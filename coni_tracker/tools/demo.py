@@ -146,19 +146,19 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
             'controller': {'preprocess': {'lever_arm': [float(v) for v in scenario.imu.lever_arm],
                                           'mount_rpy': [float(v) for v in scenario.imu.mount_rpy]}},
         }},
-        'imu_preprocessor': {'ros__parameters': {'use_sim_time': sim_time}},
-        'ukf': {'ros__parameters': {'use_sim_time': sim_time}},
-        'mpc': {'ros__parameters': {
+        '/**/imu_preprocessor': {'ros__parameters': {'use_sim_time': sim_time}},
+        '/**/ukf': {'ros__parameters': {'use_sim_time': sim_time}},
+        '/**/mpc': {'ros__parameters': {
             'use_sim_time': sim_time, 'lockstep': lockstep,
             'reference_position': [float(v) for v in ref.position],
             'reference_yaw': float(ref.yaw)}},
-        'sim': {'ros__parameters': {
+        '/**/sim': {'ros__parameters': {
             'scenario': scenario_arg, 'duration': float(scenario.duration), 'mode': args.mode,
             'realtime_factor': float(args.realtime_factor),
             'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
     }
     if args.mavlink or args.uav_link == 'mavlink':
-        params['mpc']['ros__parameters'].update(
+        params['/**/mpc']['ros__parameters'].update(
             engagement='autopilot', body_rates_topic=interface.MAVLINK_ODOM,
             publish_attitude=args.setpoint_mode == 'attitude')
         from coni_tracker.px4.config import BridgeConfig
@@ -166,7 +166,7 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
                   'setpoint_mode': args.setpoint_mode,
                   # a simulated autopilot's truth for the relative sensor (PX4 SITL SIH)
                   'stream_rates': [*BridgeConfig().stream_rates, 'HIL_STATE_QUATERNION:100']}
-        sim = params['sim']['ros__parameters']
+        sim = params['/**/sim']['ros__parameters']
         if args.mavlink:
             bridge['url'] = args.mavlink
             sim['uav_link'] = 'external'
@@ -179,9 +179,9 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
         if args.bridge_hover_throttle is not None:
             bridge.update(hover_throttle_source='parameter',
                           hover_throttle=float(args.bridge_hover_throttle))
-        params['mavlink_bridge'] = {'ros__parameters': bridge}
+        params['/**/mavlink_bridge'] = {'ros__parameters': bridge}
     if args.latency is not None:
-        params['mpc']['ros__parameters']['controller'] = {
+        params['/**/mpc']['ros__parameters']['controller'] = {
             'mpc': {'latency': float(args.latency), 'latency_estimate': False}}
     return params
 
