@@ -9,6 +9,7 @@ actuator model and the reference of eq. (1.12). Unknown keys and out-of-range va
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +27,23 @@ class ReferenceConfig:
     """Desired relative state in G, eq. (1.12): hold p_G_A = position, v_G_A = 0, yaw."""
     position: V3 = param((0.0, 0.0, 1.5), -50.0, 50.0, 'm', 'reference p_G_A (H_ref = z)')
     yaw: float = param(0.0, -math.pi, math.pi, 'rad', 'reference yaw of A in G')
+
+
+UAV_NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
+"""A UAV's name: one ROS name token (its stack's namespace /NAME)."""
+
+
+@dataclass(frozen=True)
+class UavEntry:
+    """One UAV of a fleet over the UGV (`uavs:`): its name and its own reference."""
+    name: str = param('uav1', doc='the UAV\'s name: its stack runs under the namespace /NAME')
+    reference: ReferenceConfig = section(ReferenceConfig)
+    initial_offset: V3 = param((0.0, 0.0, 0.0), -50.0, 50.0, 'm',
+                               'initial p_G_A minus this UAV\'s reference position')
+
+    def validate(self):
+        if not UAV_NAME.fullmatch(self.name):
+            raise ValueError(f'name {self.name!r}: a letter, then letters, digits or _')
 
 
 @dataclass(frozen=True)
@@ -137,6 +155,28 @@ class Scenario:
     relative: RelativeSensorConfig = section(RelativeSensorConfig)
     noise: NoiseConfig = section(NoiseConfig)
     uav: UavConfig = section(UavConfig)
+    uavs: tuple[UavEntry, ...] = param((), doc='several UAVs over the UGV, each with its own '
+                                              'name and reference (in place of `reference` and '
+                                              '`initial_offset`); all share the `uav` model and '
+                                              'the noise. Empty: one UAV')
+
+    def validate(self):
+        if not self.uavs:
+            return
+        names = [u.name for u in self.uavs]
+        if len(set(names)) != len(names):
+            raise ValueError(f'uavs: names must differ, got {names}')
+        if self.reference != ReferenceConfig() or any(self.initial_offset):
+            raise ValueError('uavs: give each UAV its reference and initial_offset there, not '
+                             'at the top level')
+
+    @property
+    def fleet(self) -> tuple[UavEntry, ...]:
+        """The UAVs flown: `uavs`, or the one UAV of `reference` and `initial_offset` (name
+        '': its stack runs in the simulator's own namespace)."""
+        if self.uavs:
+            return self.uavs
+        return (UavEntry(name='', reference=self.reference, initial_offset=self.initial_offset),)
 
 
 def _resolve(path_or_name) -> Path:
@@ -185,6 +225,7 @@ def sweep_scenario(base: Scenario, *, r: float, v: float, omega: float, alpha: f
                             'name': f'{base.name}_r{r:g}_v{v:g}_w{omega:g}_a{alpha:g}'})
 
 
-__all__ = ['SCENARIO_DIR', 'ConfigError', 'ImuConfig', 'NoiseConfig', 'ReferenceConfig',
-           'RelativeSensorConfig', 'Scenario', 'Segment', 'TerrainConfig', 'UavConfig', 'UgvConfig',
+__all__ = ['SCENARIO_DIR', 'UAV_NAME', 'ConfigError', 'ImuConfig', 'NoiseConfig',
+           'ReferenceConfig', 'RelativeSensorConfig', 'Scenario', 'Segment', 'TerrainConfig',
+           'UavConfig', 'UavEntry', 'UgvConfig',
            'from_mapping', 'load_scenario', 'sweep_scenario']

@@ -27,9 +27,10 @@ from coni_tracker.types import ImuSample, RelativeState
 STREAMS = ('gyro', 'accel', 'position', 'velocity', 'attitude')
 
 
-def noise_streams(seed: int) -> dict[str, np.random.Generator]:
-    """One independent Generator per noise channel, spawned from SeedSequence(seed)."""
-    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
+def noise_streams(seed: int, uav: int = 0) -> dict[str, np.random.Generator]:
+    """One independent Generator per noise channel, spawned from SeedSequence(seed); the
+    relative sensor of a fleet's UAV number `uav` > 0 draws from SeedSequence([seed, uav])'s."""
+    children = np.random.SeedSequence(seed if uav == 0 else [seed, uav]).spawn(len(STREAMS))
     return {name: np.random.default_rng(child)
             for name, child in zip(STREAMS, children, strict=True)}
 

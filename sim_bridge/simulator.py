@@ -6,6 +6,11 @@
         msgs = sim.advance(controller(msgs), 0.01)   # Setpoint held for 10 ms
         truth = sim.truth()                    # for evaluation only
 
+A scenario with `uavs:` flies several UAVs over the one UGV (one IMU): `advance_fleet` takes
+a setpoint per UAV name and returns (name, RelativeState) and (None, ImuSample) pairs,
+`truth(name)` is one UAV's. Each UAV has its own relative sensor noise streams
+(`noise_streams(seed, index)`); they do not interact (no downwash, no collisions).
+
 Sampling: sensor k of rate f is sampled at exactly t = k / f; every sample time is emitted
 once, by the `advance` call whose interval (t, t + duration] contains it (the first call also
 covers t = 0). The UAV is integrated with RK4 at `uav.physics_rate`, with the steps cut at the
@@ -83,6 +88,70 @@ def trim_state(ugv: UgvTruth, p_G_A, yaw_G: float, drag: float):
     return p_W_A, v_W_A, R_W_A, thrust, omega_A
 
 
+class Flight:
+    """One UAV over the UGV: its model, its relative sensor and its delay queues."""
+
+    def __init__(self, name: str, scenario: Scenario, ugv0: UgvTruth, reference, offset,
+                 sensor: RelativeSensor):
+        self.name = name
+        self.relative_sensor = sensor
+        u = scenario.uav
+        p_G_A0 = np.add(reference.position, offset)
+        p, v, R, thrust, omega = trim_state(ugv0, p_G_A0, reference.yaw, u.drag)
+        thrust = min(max(thrust, u.thrust_min), u.thrust_max)
+        omega = np.clip(omega, -u.rate_max, u.rate_max)
+        self.uav = UavModel(u, p, v, rot_to_quat(R), omega, thrust)
+        self.hover_setpoint = Setpoint(t=0.0, thrust=thrust, rates_A=omega)
+        """The initial command (trim thrust, attitude-holding rates, within the actuator
+        limits), active until the first setpoint."""
+        self.t = 0.0                    # the UAV's integration time [s]
+        self._dt = 1.0 / u.physics_rate
+        self._cmd_latency = u.command_latency
+        self.rel_queue: deque[RelativeState] = deque()   # sampled, not yet delivered
+        self._cmd_queue: deque[tuple[float, Setpoint]] = deque()  # (time it acts, setpoint)
+
+    def command(self, setpoint: Setpoint, t: float) -> None:
+        """`setpoint`, given at t, acts from t + `uav.command_latency`."""
+        if self._cmd_latency > 0.0:
+            self._cmd_queue.append((t + self._cmd_latency, setpoint))
+        else:
+            self._apply(setpoint)
+
+    def _apply(self, setpoint: Setpoint) -> None:
+        self.uav.set_command(setpoint.thrust, np.asarray(setpoint.rates_A, dtype=float))
+
+    def integrate_to(self, t_target: float) -> None:
+        """Integrate to t_target, switching to each delayed command at the time it acts."""
+        cmds = self._cmd_queue
+        while cmds and cmds[0][0] <= t_target + _T_EPS:
+            t_act, setpoint = cmds.popleft()
+            self._integrate_uav_to(t_act)
+            self._apply(setpoint)
+        self._integrate_uav_to(t_target)
+
+    def _integrate_uav_to(self, t_target: float) -> None:
+        while t_target - self.t > _T_EPS:
+            h = t_target - self.t
+            if h > self._dt * (1.0 + 1e-6):
+                h = self._dt
+                self.uav.step(h)
+                self.t += h
+            else:
+                self.uav.step(h)
+                self.t = t_target
+
+    def relative_truth(self, ugv_position, ugv: UgvTruth):
+        """(p_G_A, v_G_A, q_G_A, R_G_A) from world truth, eqs. (1.1)-(1.2); ugv at the same
+        time as the UAV's state, p_W_G = ugv_position."""
+        p_W_A, v_W_A, q_W_A = self.uav.pose()
+        p, v, R_G_A = relative_from_world(ugv_position, ugv.v_W_G, ugv.R_W_G, ugv.omega_G,
+                                          p_W_A, v_W_A, quat_to_rot(q_W_A))
+        q_G_A = quat_multiply(quat_conjugate(ugv.q_W_G), q_W_A)
+        if q_G_A[0] < 0.0:
+            q_G_A = -q_G_A
+        return p, v, q_G_A, R_G_A
+
+
 class Simulator:
     """Simulates one `Scenario`; the controller sees only `advance`'s messages and `t`."""
 
@@ -97,32 +166,44 @@ class Simulator:
         n = scenario.noise
         s = n.scale
         self.imu = ImuSensor(scenario.imu, s * n.gyro, s * n.accel, rng['gyro'], rng['accel'])
-        self.relative_sensor = RelativeSensor(s * n.position, s * n.velocity, s * n.attitude,
-                                              rng['position'], rng['velocity'], rng['attitude'])
-        ref = scenario.reference
-        p_G_A0 = np.add(ref.position, scenario.initial_offset)
-        u = scenario.uav
-        p, v, R, thrust, omega = trim_state(self.ugv.state(0.0), p_G_A0, ref.yaw, u.drag)
-        thrust = min(max(thrust, u.thrust_min), u.thrust_max)
-        omega = np.clip(omega, -u.rate_max, u.rate_max)
-        self.uav = UavModel(u, p, v, rot_to_quat(R), omega, thrust)
-        self.hover_setpoint = Setpoint(t=0.0, thrust=thrust, rates_A=omega)
-        """The initial command (trim thrust, attitude-holding rates, within the actuator
-        limits), active until the first setpoint."""
+        ugv0 = self.ugv.state(0.0)
+        self.flights: dict[str, Flight] = {}
+        """The UAVs by name (`Scenario.fleet`; one named '' without `uavs:`)."""
+        for i, entry in enumerate(scenario.fleet):
+            r = rng if i == 0 else noise_streams(scenario.seed, i)
+            sensor = RelativeSensor(s * n.position, s * n.velocity, s * n.attitude,
+                                    r['position'], r['velocity'], r['attitude'])
+            self.flights[entry.name] = Flight(entry.name, scenario, ugv0, entry.reference,
+                                              entry.initial_offset, sensor)
         self._t = 0.0
-        self._dt = 1.0 / scenario.uav.physics_rate
         self._next_imu = 0
         self._next_rel = 0
         self._kin_last: UgvTruth | None = None   # kinematics at the last sample time of advance
         self._rel_latency = scenario.relative.latency
-        self._cmd_latency = scenario.uav.command_latency
-        self._rel_queue: deque[RelativeState] = deque()   # sampled, not yet delivered
-        self._cmd_queue: deque[tuple[float, Setpoint]] = deque()  # (time it acts, setpoint)
 
     @property
     def t(self) -> float:
         """Simulated time [s]."""
         return self._t
+
+    def _only(self) -> Flight:
+        if len(self.flights) != 1:
+            raise ValueError(f'{len(self.flights)} UAVs: name one ({", ".join(self.flights)})')
+        return next(iter(self.flights.values()))
+
+    @property
+    def uav(self) -> UavModel:
+        """The UAV's model (a scenario of one UAV)."""
+        return self._only().uav
+
+    @property
+    def relative_sensor(self) -> RelativeSensor:
+        return self._only().relative_sensor
+
+    @property
+    def hover_setpoint(self) -> Setpoint:
+        """The initial command of the UAV (a scenario of one UAV; `Flight.hover_setpoint`)."""
+        return self._only().hover_setpoint
 
     def advance(self, setpoint: Setpoint | None, duration: float
                 ) -> list[ImuSample | RelativeState]:
@@ -131,15 +212,24 @@ class Simulator:
         The messages are all sensor samples delivered in (t, t + duration] (the first call
         also [0]), sorted by delivery time (IMU first at equal times); a relative sample is
         delivered `relative.latency` after its stamp. The setpoint acts from t +
-        `uav.command_latency`; setpoint.t is not used.
+        `uav.command_latency`; setpoint.t is not used. A scenario of one UAV.
         """
+        name = self._only().name
+        return [m for _, m in self.advance_fleet({name: setpoint}, duration)]
+
+    def advance_fleet(self, setpoints: dict[str, Setpoint | None], duration: float
+                      ) -> list[tuple[str | None, ImuSample | RelativeState]]:
+        """`advance` for every UAV: `setpoints` by UAV name (a missing name or None keeps its
+        previous one); the messages as (None, ImuSample) and (name, RelativeState), sorted
+        by delivery time (IMU first, then the UAVs in fleet order at equal times)."""
         if duration < 0.0 or not math.isfinite(duration):
             raise ValueError(f'duration must be finite and >= 0, got {duration}')
-        if setpoint is not None:
-            if self._cmd_latency > 0.0:
-                self._cmd_queue.append((self._t + self._cmd_latency, setpoint))
-            else:
-                self._apply(setpoint)
+        unknown = set(setpoints) - set(self.flights)
+        if unknown:
+            raise ValueError(f'no UAV named {sorted(unknown)} (fleet: {list(self.flights)})')
+        for name, setpoint in setpoints.items():
+            if setpoint is not None:
+                self.flights[name].command(setpoint, self._t)
         t_end = self._t + duration
         imu_rate, rel_rate = self.scenario.imu.rate, self.scenario.relative.rate
 
@@ -153,64 +243,27 @@ class Simulator:
         n_imu = len(imu_times)
         kin = self.ugv.kinematics(np.concatenate([imu_times, rel_times]))
         self._kin_last = _take(kin, -1) if len(kin.t) else None
-        imu_msgs = self.imu.sample(_take(kin, slice(0, n_imu))) if n_imu else []
-        queue = self._rel_queue
-        for j, t_k in enumerate(rel_times):
-            t_k = float(t_k)
-            self._integrate_to(min(t_k, t_end))
-            p, v, q, _ = self._relative_truth(t_k, _take(kin, n_imu + j))
-            queue.append(self.relative_sensor.measure(t_k, p, v, q))
-        self._integrate_to(t_end)
-        self._t = t_end
+        merged: list[tuple[float, int, str | None, ImuSample | RelativeState]] = []
+        if n_imu:
+            merged = [(m.t, 0, None, m) for m in self.imu.sample(_take(kin, slice(0, n_imu)))]
         lat = self._rel_latency
-        rel_msgs = []
-        while queue and queue[0].t + lat <= t_end + _T_EPS:
-            rel_msgs.append(queue.popleft())
-
-        if not rel_msgs:
-            return imu_msgs
-        if not imu_msgs:
-            return rel_msgs
-        merged = [(m.t, 0, i) for i, m in enumerate(imu_msgs)]
-        merged += [(m.t + lat, 1, i) for i, m in enumerate(rel_msgs)]
-        merged.sort()
-        return [(imu_msgs, rel_msgs)[kind][i] for _, kind, i in merged]
-
-    def _apply(self, setpoint: Setpoint) -> None:
-        self.uav.set_command(setpoint.thrust, np.asarray(setpoint.rates_A, dtype=float))
-
-    def _integrate_to(self, t_target: float) -> None:
-        """Integrate to t_target, switching to each delayed command at the time it acts."""
-        cmds = self._cmd_queue
-        while cmds and cmds[0][0] <= t_target + _T_EPS:
-            t_act, setpoint = cmds.popleft()
-            self._integrate_uav_to(t_act)
-            self._apply(setpoint)
-        self._integrate_uav_to(t_target)
-
-    def _integrate_uav_to(self, t_target: float) -> None:
-        if not self.fly_uav:
-            self._t = max(self._t, t_target)
-            return
-        while t_target - self._t > _T_EPS:
-            h = t_target - self._t
-            if h > self._dt * (1.0 + 1e-6):
-                h = self._dt
-                self.uav.step(h)
-                self._t += h
-            else:
-                self.uav.step(h)
-                self._t = t_target
-
-    def _relative_truth(self, t: float, ugv: UgvTruth):
-        """(p_G_A, v_G_A, q_G_A, R_G_A) from world truth, eqs. (1.1)-(1.2); ugv at time t."""
-        p_W_A, v_W_A, q_W_A = self.uav.pose()
-        p, v, R_G_A = relative_from_world(self.ugv.position(t), ugv.v_W_G, ugv.R_W_G,
-                                          ugv.omega_G, p_W_A, v_W_A, quat_to_rot(q_W_A))
-        q_G_A = quat_multiply(quat_conjugate(ugv.q_W_G), q_W_A)
-        if q_G_A[0] < 0.0:
-            q_G_A = -q_G_A
-        return p, v, q_G_A, R_G_A
+        if self.fly_uav:
+            rows = [(float(t_k), _take(kin, n_imu + j)) for j, t_k in enumerate(rel_times)]
+            positions = [self.ugv.position(t_k) for t_k, _ in rows]
+            for order, flight in enumerate(self.flights.values(), start=1):
+                queue = flight.rel_queue
+                for (t_k, ugv), p_W_G in zip(rows, positions, strict=True):
+                    flight.integrate_to(min(t_k, t_end))
+                    p, v, q, _ = flight.relative_truth(p_W_G, ugv)
+                    queue.append(flight.relative_sensor.measure(t_k, p, v, q))
+                flight.integrate_to(t_end)
+                flight.t = t_end        # snapped to the simulator's clock (drift < _T_EPS)
+                while queue and queue[0].t + lat <= t_end + _T_EPS:
+                    m = queue.popleft()
+                    merged.append((m.t + lat, order, flight.name, m))
+        self._t = t_end
+        merged.sort(key=lambda e: e[:2])
+        return [(name, m) for _, _, name, m in merged]
 
     def ugv_truth(self) -> UgvTruth:
         """The UGV's truth at the current time."""
@@ -220,12 +273,14 @@ class Simulator:
             kin = None
         return self.ugv.state(t, kin)
 
-    def truth(self) -> Truth:
-        """Ground truth at the current time (for evaluation; a controller must not use it)."""
+    def truth(self, name: str | None = None) -> Truth:
+        """Ground truth at the current time (for evaluation; a controller must not use it) of
+        the UAV `name` (None: the only one)."""
         t = self._t
         ugv = self.ugv_truth()
-        uav = self.uav.truth()
-        p_G_A, v_G_A, q_G_A, R_G_A = self._relative_truth(t, ugv)
+        flight = self._only() if name is None else self.flights[name]
+        uav = flight.uav.truth()
+        p_G_A, v_G_A, q_G_A, R_G_A = flight.relative_truth(self.ugv.position(t), ugv)
         R_G_W = ugv.R_W_G.T
         w, al = ugv.omega_G, ugv.alpha_G
         # eq. (1.3) solved for a_G_A
@@ -241,4 +296,4 @@ def _take(kin: UgvTruth, index) -> UgvTruth:
     return UgvTruth(**{k: v[index] for k, v in kin.__dict__.items()})
 
 
-__all__ = ['Simulator', 'Truth', 'trim_state']
+__all__ = ['Flight', 'Simulator', 'Truth', 'trim_state']

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from coni_tracker.params import ConfigError, to_dict
+from coni_tracker.types import Setpoint
 from sim_bridge.scenario import SCENARIO_DIR, Scenario, from_mapping, load_scenario, sweep_scenario
 from sim_bridge.simulator import Simulator
 from sim_bridge.ugv import UgvTrajectory
@@ -169,3 +170,49 @@ def test_initial_offset_starts_the_uav_off_the_reference():
     tr = Simulator(sc).truth()
     np.testing.assert_allclose(tr.p_G_A, [0.2, -0.1, 1.8], atol=1e-12)
     np.testing.assert_allclose(tr.v_G_A, 0.0, atol=1e-12)
+
+
+FLEET = {'uavs': [{'name': 'lead', 'reference': {'position': [1.0, 0.5, 2.0], 'yaw': 0.3}},
+                  {'name': 'wing', 'reference': {'position': [-1.0, -0.5, 1.5]},
+                   'initial_offset': [0.1, 0.0, -0.1]}]}
+
+
+def test_a_fleet_flies_each_uav_as_if_it_were_alone():
+    """Each UAV of `uavs:` moves exactly as the one UAV of a scenario with its reference (same
+    setpoints, world truth), and its relative samples come under its name at the sensor rate."""
+    fleet = Simulator(load_scenario('high_dynamic', FLEET))
+    alone = {u.name: Simulator(load_scenario('high_dynamic', {
+        'reference.position': list(u.reference.position), 'reference.yaw': u.reference.yaw,
+        'initial_offset': list(u.initial_offset)})) for u in fleet.scenario.uavs}
+    rng = np.random.default_rng(3)
+    names = {'lead': 0, 'wing': 0, None: 0}
+    for _ in range(150):
+        sps = {n: Setpoint(t=0.0, thrust=9.81 + rng.normal(), rates_A=0.2 * rng.normal(size=3))
+               for n in alone}
+        msgs = fleet.advance_fleet(sps, 0.01)
+        for n, sim in alone.items():
+            sim.advance(sps[n], 0.01)
+        for n, _ in msgs:
+            names[n] += 1
+        times = [m.t for _, m in msgs]
+        assert times == sorted(times)
+    for n, sim in alone.items():
+        np.testing.assert_array_equal(fleet.truth(n).p_G_A, sim.truth().p_G_A)
+        np.testing.assert_array_equal(fleet.truth(n).q_G_A, sim.truth().q_G_A)
+    rate = fleet.scenario.relative.rate
+    assert names['lead'] == names['wing'] == pytest.approx(1.5 * rate, abs=2)
+    assert names[None] == pytest.approx(1.5 * fleet.scenario.imu.rate, abs=2)
+    with pytest.raises(ValueError, match='name one'):
+        fleet.truth()
+    with pytest.raises(ValueError, match='no UAV named'):
+        fleet.advance_fleet({'ghost': None}, 0.01)
+
+
+@pytest.mark.parametrize('bad, match', [
+    ({'uavs': [{'name': 'a'}, {'name': 'a'}]}, 'names must differ'),
+    ({'uavs': [{'name': '1a'}]}, 'uavs'),
+    ({'uavs': [{'name': 'a'}], 'reference': {'position': [0.0, 0.0, 3.0]}}, 'not at the top'),
+])
+def test_a_bad_fleet_is_rejected_and_named(bad, match):
+    with pytest.raises(ConfigError, match=match):
+        from_mapping(bad)
