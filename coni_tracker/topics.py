@@ -54,6 +54,12 @@ def absolute(name: str, namespace: str = '/') -> str:
     return f'{namespace.rstrip("/")}/{name}'
 
 
+def within(name: str, topic: str) -> str:
+    """Relative `topic` (or frame id) under the sub-namespace `name` ('': `topic` itself): a
+    fleet's UAV NAME has its simulator topics at NAME/uav/relative/odom, frame NAME/uav."""
+    return f'{name}/{topic}' if name else topic
+
+
 # -- frames (REP-103 / REP-105 style ids) ----------------------------------------------------
 WORLD_FRAME = 'world'        # W: ENU, inertial
 UGV_FRAME = 'ugv'            # G: the UGV body frame (FLU), origin at the G origin of the paper
@@ -68,5 +74,5 @@ __all__ = [
     'MPC_CONFIG', 'MPC_MARKERS', 'MPC_PREDICTION', 'MPC_STATUS', 'PREVIEW_ACCEL', 'PREVIEW_TWIST',
     'REFERENCE', 'RELATIVE_ODOM', 'SETPOINT', 'SIM_SCENARIO', 'SIM_UAV_ODOM',
     'SIM_UGV_ACCEL', 'SIM_UGV_ODOM', 'UAV_FRAME', 'UGV_FRAME', 'UGV_IMU', 'UGV_IMU_FRAME',
-    'WORLD_FRAME', 'absolute'
+    'WORLD_FRAME', 'absolute', 'within'
 ]

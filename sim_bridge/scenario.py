@@ -13,7 +13,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from coni_tracker.params import ConfigError, load, load_yaml, param, replace, section
+from coni_tracker.params import ConfigError, load, load_yaml, param, replace, section, to_dict
 from coni_tracker.paths import scenario_dir
 
 V3 = tuple[float, float, float]
@@ -179,6 +179,19 @@ class Scenario:
         return (UavEntry(name='', reference=self.reference, initial_offset=self.initial_offset),)
 
 
+def one_uav(scenario: Scenario, name: str) -> Scenario:
+    """The scenario of `scenario`'s UAV `name` alone (its reference and initial offset at the
+    top level): how that UAV flies, the others being without effect on it."""
+    entry = {u.name: u for u in scenario.uavs}.get(name)
+    if entry is None:
+        raise ConfigError(f'uavs: no UAV named {name!r} (there are '
+                          f'{", ".join(u.name for u in scenario.uavs) or "none"})')
+    data = to_dict(scenario)
+    data.update(uavs=[], reference=to_dict(entry.reference),
+                initial_offset=list(entry.initial_offset), name=f'{scenario.name}_{name}')
+    return from_mapping(data)
+
+
 def _resolve(path_or_name) -> Path:
     path = Path(path_or_name)
     if path.exists() or path.suffix or len(path.parts) > 1:
@@ -228,4 +241,4 @@ def sweep_scenario(base: Scenario, *, r: float, v: float, omega: float, alpha: f
 __all__ = ['SCENARIO_DIR', 'UAV_NAME', 'ConfigError', 'ImuConfig', 'NoiseConfig',
            'ReferenceConfig', 'RelativeSensorConfig', 'Scenario', 'Segment', 'TerrainConfig',
            'UavConfig', 'UavEntry', 'UgvConfig',
-           'from_mapping', 'load_scenario', 'sweep_scenario']
+           'from_mapping', 'load_scenario', 'one_uav', 'sweep_scenario']

@@ -50,6 +50,11 @@ UAV link (`uav_link`):
            adjustment leaves apart from the stamps) and never slips behind it. The graph is
            ready once odometry has arrived. The simulator's own UAV is not integrated.
 
+Several UAVs (a scenario with `uavs:`, uav_link ros only): each UAV NAME has its own topics
+under NAME/ (NAME/uav/relative/odom, NAME/sim/uav/odom, the setpoint NAME/uav/cmd/rate_thrust;
+frame id NAME/uav), where the stack under the namespace /NAME finds them; the IMU, the UGV
+truth and /clock are shared. Lockstep advances once every UAV has answered the awaited time.
+
 One node, one module: its interface (declared in `__init__`, its parameters typed in
 `sim_config.py`), its lockstep and real-time pacing and its UAV links share the simulator's
 state; the physics is `sim_bridge.simulator`'s.
@@ -59,6 +64,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from functools import partial
 
 import numpy as np
 import yaml
@@ -87,7 +93,7 @@ from coni_tracker.nodes.links import subscribed
 from coni_tracker.nodes.params import StartupError, declare_config
 from coni_tracker.nodes.process import run
 from coni_tracker.params import ConfigError, to_dict
-from coni_tracker.types import ImuSample, RelativeState
+from coni_tracker.types import ImuSample, RelativeState, Setpoint
 from sim_bridge.scenario import load_scenario
 from sim_bridge.sensors import RelativeSensor, noise_streams, relative_from_world
 from sim_bridge.sim_config import SimNodeConfig
@@ -124,6 +130,14 @@ class SimNode(DiagnosedNode):
         except ConfigError as exc:
             raise StartupError(f'parameter scenario: {exc}') from None
         self.sim = Simulator(self.scenario, fly_uav=c.uav_link != 'external')
+        names = list(self.sim.flights)
+        if len(names) > 1 and c.uav_link != 'ros':
+            raise StartupError(f'parameter uav_link: {c.uav_link}: scenario '
+                               f'{self.scenario.name} flies {len(names)} UAVs (uavs:), which '
+                               'only uav_link ros does')
+        self.uav_frames = {n: interface.within(n, c.uav_frame) for n in names}
+        self.commands: dict[str, Setpoint | None] = dict.fromkeys(names)
+        self._answered = dict.fromkeys(names, -math.inf)   # latest setpoint stamp per UAV
         self.endpoint = self._make_endpoint() if c.uav_link == 'mavlink' else None
         self.uav_external = None   # external: (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A)
         self.uav_odoms = 0
@@ -135,7 +149,6 @@ class SimNode(DiagnosedNode):
             rng = noise_streams(self.scenario.seed)
             self._ext_sensor = RelativeSensor(*self._rel_sigma, rng['position'],
                                               rng['velocity'], rng['attitude'])
-        self.command = None
         self.setpoints = self.rejected = self.lockstep_timeouts = self.behind = 0
         self.slip = 0.0          # realtime: simulated time lost against the wall clock [s]
         self.state = 'waiting'
@@ -151,21 +164,24 @@ class SimNode(DiagnosedNode):
         self._period_wall: list[float] = []
 
         self.pub_imu = self.create_publisher(Imu, interface.UGV_IMU, interface.SENSOR_PUB_QOS)
-        self.pub_rel = self.create_publisher(Odometry, interface.RELATIVE_ODOM,
-                                             interface.SENSOR_PUB_QOS)
+        within = interface.within
+        self.pub_rel = {n: self.create_publisher(Odometry, within(n, interface.RELATIVE_ODOM),
+                                                 interface.SENSOR_PUB_QOS) for n in names}
         self.pub_ugv = self.create_publisher(Odometry, interface.SIM_UGV_ODOM,
                                              interface.COMMAND_QOS)
-        self.pub_uav = self.create_publisher(Odometry, interface.SIM_UAV_ODOM,
-                                             interface.COMMAND_QOS)
+        self.pub_uav = {n: self.create_publisher(Odometry, within(n, interface.SIM_UAV_ODOM),
+                                                 interface.COMMAND_QOS) for n in names}
         self.pub_accel = self.create_publisher(AccelStamped, interface.SIM_UGV_ACCEL,
                                                interface.COMMAND_QOS)
         self.pub_clock = self.create_publisher(Clock, interface.CLOCK, interface.CLOCK_PUB_QOS)
         self.pub_scenario = self.create_publisher(String, interface.SIM_SCENARIO,
                                                   interface.LATCHED_QOS)
-        self.sub_setpoint = self.sub_uav_odom = None
+        self.sub_setpoint = {}
+        self.sub_uav_odom = None
         if self.cfg.uav_link == 'ros':
-            self.sub_setpoint = self.create_decoded_subscription(
-                TwistStamped, interface.SETPOINT, self._on_setpoint, interface.COMMAND_QOS)
+            self.sub_setpoint = {n: self.create_decoded_subscription(
+                TwistStamped, within(n, interface.SETPOINT),
+                partial(self._on_setpoint, n), interface.COMMAND_QOS) for n in names}
         elif self.cfg.uav_link == 'external':
             self.sub_uav_odom = self.create_decoded_subscription(
                 Odometry, interface.MAVLINK_ODOM, self._on_uav_odom, interface.SENSOR_SUB_QOS)
@@ -181,8 +197,9 @@ class SimNode(DiagnosedNode):
             self._mavlink_timer = self.create_timer(MAVLINK_POLL, self._on_mavlink,
                                                     clock=self._steady)
         link = f', MAVLink endpoint at {c.mavlink_url}' if self.endpoint is not None else ''
+        fleet = f', UAVs {", ".join(names)}' if len(names) > 1 else ''
         self.get_logger().info(f'scenario {self.scenario.name}: {self.scenario.duration:g} s, '
-                               f'{self.cfg.mode} mode{link}')
+                               f'{self.cfg.mode} mode{link}{fleet}')
 
     def _make_endpoint(self):
         from sim_bridge.px4_endpoint import Px4Endpoint
@@ -223,10 +240,10 @@ class SimNode(DiagnosedNode):
         elif self.cfg.uav_link == 'external':
             commander = self.uav_external is not None
         else:
-            commander = self.sub_setpoint.get_publisher_count() >= 1
-        return (self.pub_imu.get_subscription_count() >= self.cfg.wait_for_subscribers
-                and self.pub_rel.get_subscription_count() >= self.cfg.wait_for_subscribers
-                and commander)
+            commander = all(s.get_publisher_count() >= 1 for s in self.sub_setpoint.values())
+        n = self.cfg.wait_for_subscribers
+        return (self.pub_imu.get_subscription_count() >= n and commander
+                and all(p.get_subscription_count() >= n for p in self.pub_rel.values()))
 
     def _on_control(self) -> None:
         now = time.monotonic()
@@ -255,7 +272,7 @@ class SimNode(DiagnosedNode):
         self._wall0 = self._start_wall = time.monotonic()
         if self.cfg.uav_link == 'external':
             self._origin = self.get_clock().now().nanoseconds * 1e-9
-        self._publish(self.sim.advance(None, 0.0))
+        self._publish(self.sim.advance_fleet({}, 0.0))
         if self.cfg.mode == 'lockstep':
             self._await(self.sim.t)
         else:
@@ -288,16 +305,17 @@ class SimNode(DiagnosedNode):
         return c['setpoints accepted'], c['setpoints rejected']
 
     # -- stepping ---------------------------------------------------------------------------
-    def _on_setpoint(self, msg: TwistStamped) -> None:
+    def _on_setpoint(self, name: str, msg: TwistStamped) -> None:
         sp = setpoint_from_msg(msg)
         if not finite(sp.t, sp.thrust, sp.rates_A):
             self.rejected += 1
             self.get_logger().warning('dropped a non-finite setpoint', throttle_duration_sec=5.0)
             return
         self.setpoints += 1
-        self.command = sp
+        self.commands[name] = sp
+        self._answered[name] = sp.t
         if (self.cfg.mode == 'lockstep' and self._awaiting is not None
-                and sp.t >= self._awaiting - 1e-6):
+                and min(self._answered.values()) >= self._awaiting - 1e-6):
             self._lockstep_advance()
 
     def _on_mavlink(self) -> None:
@@ -310,11 +328,11 @@ class SimNode(DiagnosedNode):
                     and sp.t >= self._awaiting - STAMP_TOLERANCE):
                 self._lockstep_advance()
 
-    def _uav_command(self):
-        """What the UAV flies next: the latest ROS setpoint, or the endpoint's command."""
+    def _uav_commands(self) -> dict[str, Setpoint | None]:
+        """What each UAV flies next: its latest ROS setpoint, or the endpoint's command."""
         if self.endpoint is None:
-            return self.command
-        return self.endpoint.command(self.sim.t, self.sim.uav.truth())
+            return self.commands
+        return {'': self.endpoint.command(self.sim.t, self.sim.uav.truth())}
 
     def _on_uav_truth(self, msg: Odometry) -> None:
         """external: the UAV's true world state, from the autopilot's simulator."""
@@ -348,8 +366,8 @@ class SimNode(DiagnosedNode):
         self._uav_odom_wall = time.monotonic()
         if fresh and self.state == 'running' and 0.0 <= t <= self.scenario.duration:
             rs = self._external_relative()
-            self.pub_rel.publish(relative_state_to_odom(rs, self.frames['ugv'],
-                                                        self.frames['uav'], *self._rel_sigma))
+            self.pub_rel[''].publish(relative_state_to_odom(rs, self.frames['ugv'],
+                                                            self.frames['uav'], *self._rel_sigma))
 
     def _external_relative(self) -> RelativeState:
         """external: the relative-state sample of the latest UAV odometry (eqs. 1.1-1.2) with
@@ -368,7 +386,7 @@ class SimNode(DiagnosedNode):
         self._period_wall.append(time.monotonic() - self._await_wall)
         self._awaiting = None
         step = min(self.cfg.period, self.scenario.duration - self.sim.t)
-        self._publish(self.sim.advance(self._uav_command(), step))
+        self._publish(self.sim.advance_fleet(self._uav_commands(), step))
         if self.sim.t >= self.scenario.duration - _EPS:
             self._finish()
         else:
@@ -385,7 +403,7 @@ class SimNode(DiagnosedNode):
         while self.sim.t + self.cfg.realtime_step <= target + _EPS and n < MAX_CATCH_UP:
             step = min(self.cfg.realtime_step, self.scenario.duration - self.sim.t)
             self._publish_clock(self.sim.t + step)   # the wall clock is there already
-            self._publish(self.sim.advance(self._uav_command(), step))
+            self._publish(self.sim.advance_fleet(self._uav_commands(), step))
             n += 1
             if self.sim.t >= self.scenario.duration - _EPS:
                 self._finish()
@@ -409,17 +427,18 @@ class SimNode(DiagnosedNode):
         truth on its grid: a controller ticking on /clock has its tick due before the tick's
         data arrives. In real-time mode /clock leaves before the physics step that leads to
         it (the wall clock is there), so its subscribers handle it while the step runs."""
-        ugv, uav = self.frames['ugv'], self.frames['uav']
+        ugv = self.frames['ugv']
         t = self.sim.t
         self._publish_clock(t)
-        for m in msgs:
+        for name, m in msgs:
             if isinstance(m, ImuSample):
                 if self._origin:
                     m = ImuSample(m.t + self._origin, m.gyro, m.accel)
                 self.pub_imu.publish(imu_sample_to_msg(m, self.frames['imu'], *self._imu_var))
                 continue
             if self.cfg.uav_link != 'external':       # external: one per odometry message
-                self.pub_rel.publish(relative_state_to_odom(m, ugv, uav, *self._rel_sigma))
+                self.pub_rel[name].publish(relative_state_to_odom(
+                    m, ugv, self.uav_frames[name], *self._rel_sigma))
         if t + _EPS >= self._next_truth / self.cfg.truth_rate and self._truth_wanted():
             self._publish_truth()
             self._next_truth = math.floor(t * self.cfg.truth_rate + 1e-6) + 1
@@ -427,16 +446,17 @@ class SimNode(DiagnosedNode):
             self.endpoint.send_telemetry(t, self.sim.uav.truth())
 
     def _truth_wanted(self) -> bool:
-        return subscribed(self.pub_ugv, self.pub_uav, self.pub_accel)
+        return subscribed(self.pub_ugv, self.pub_accel, *self.pub_uav.values())
 
     def _publish_truth(self) -> None:
         world = self.frames['world']
         t = self.sim.t + self._origin
         if self.cfg.uav_link != 'external':
-            tr = self.sim.truth()
-            g, a = tr.ugv, tr.uav
-            self.pub_uav.publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A, world,
-                                            self.frames['uav']))
+            g = self.sim.ugv_truth()
+            for name, flight in self.sim.flights.items():
+                a = flight.uav.truth()
+                self.pub_uav[name].publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A,
+                                                      world, self.uav_frames[name]))
         else:
             g = self.sim.ugv_truth()
             if self.uav_external is not None:
@@ -445,7 +465,8 @@ class SimNode(DiagnosedNode):
                 # moving UGV would show errors that are not there (2 cm per 10 ms at 2 m/s)
                 t_uav, p, v, _, omega, q = self.uav_external
                 p = p + v * min(max(self.sim.t - t_uav, 0.0), MAX_TRUTH_EXTRAPOLATION)
-                self.pub_uav.publish(world_odom(t, p, v, q, omega, world, self.frames['uav']))
+                self.pub_uav[''].publish(world_odom(t, p, v, q, omega, world,
+                                                    self.frames['uav']))
         self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
                                         self.frames['ugv']))
         self.pub_accel.publish(platform_truth_msg(t, g.a_app_G, g.alpha_G,
@@ -468,7 +489,8 @@ class SimNode(DiagnosedNode):
             'wall ms per period median': float(np.median(periods)),
             'wall ms per period max': float(np.max(periods)),
             'imu subscribers': self.pub_imu.get_subscription_count(),
-            'relative-state subscribers': self.pub_rel.get_subscription_count(),
+            'relative-state subscribers': min(p.get_subscription_count()
+                                              for p in self.pub_rel.values()),
         }
         failsafes = 0
         stale = False

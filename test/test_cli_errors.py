@@ -27,6 +27,9 @@ CASES = [
     ('demo', ['--duration', '0'], '--duration'),
     ('demo', ['--params-file', '{d}/missing.yaml'], 'missing.yaml'),
     ('demo', ['--out', '{d}/a_file'], 'a_file'),
+    ('demo', ['--scenario', 'two_uavs', '--uav-link', 'mavlink'], 'two_uavs'),
+    ('eval', ['two_uavs'], '--uav'),
+    ('eval', ['two_uavs', '--uav', 'ghost'], 'ghost'),
 ]
 
 

@@ -216,9 +216,12 @@ def test_coni_tracker_launch_reads_the_launch_files_settings(monkeypatch):
         def __init__(self, *a, **kw):
             self.procs = {}
 
-        def start(self, name, ros_args, module=None, args=(), nice=0, rt_priority=0):
+        def start(self, name, ros_args, module=None, args=(), nice=0, rt_priority=0,
+                  namespace=''):
+            assert namespace == ''
             started.append((name, module, args, list(ros_args)))
             priorities[name] = rt_priority
+            return types.SimpleNamespace(name=name)
 
         def poll(self):
             return {'sim': 0}

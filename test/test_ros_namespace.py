@@ -22,9 +22,10 @@ EXPECTED_SUB = {'/uav7/uav/relative/odom', '/uav7/uav/reference'}
 
 def test_the_onboard_stack_in_a_namespace_keeps_the_shared_topics_global(tmp_path):
     group = ProcessGroup(log_dir=tmp_path)
-    onboard, = start_onboard(group, ['-r', '__ns:=/uav7', '--params-file',
-                                     str(default_params_file()), '--params-file',
-                                     str(settings_file('sim', 'lockstep'))])
+    onboard, = start_onboard(group, ['--params-file', str(default_params_file()),
+                                     '--params-file', str(settings_file('sim', 'lockstep'))],
+                             namespace='uav7')
+    assert onboard == 'uav7/onboard'
     stack = group.procs[onboard].popen
     try:
         with ros_support.ros_context() as ctx:
@@ -54,6 +55,7 @@ def test_the_onboard_stack_in_a_namespace_keeps_the_shared_topics_global(tmp_pat
             node.destroy_node()
     finally:
         group.stop()
+    assert (tmp_path / 'uav7' / 'onboard.log').is_file()         # the process's own log
     assert EXPECTED_PUB <= mpc_pub, mpc_pub
     assert EXPECTED_SUB <= mpc_sub, mpc_sub
     assert '/uav7/diagnostics' not in mpc_pub

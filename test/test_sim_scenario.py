@@ -117,13 +117,16 @@ def test_shipped_scenario_loads_documents_itself_and_simulates(path):
     assert text.startswith('#') and sc.name == path.stem
     if sc.name.startswith('px4_'):               # PX4 SITL runs: the vehicle it measured
         assert 'PX4' in header
+    elif sc.uavs:                                # several UAVs: says what keeps them apart
+        assert 'UAVs' in header and 'apart' in header
     else:                                        # the paper's experiments: 20 s each
         assert 'section' in header and sc.duration == 20.0
     assert from_mapping(to_dict(sc)) == sc           # round trip
     sim = Simulator(sc)
-    msgs = sim.advance(None, 0.05)
-    assert len(msgs) == 11 + 6
-    assert np.all(np.isfinite(sim.truth().p_G_A))
+    msgs = sim.advance_fleet({}, 0.05)
+    assert len(msgs) == 11 + 6 * len(sc.fleet)
+    for uav in sc.fleet:
+        assert np.all(np.isfinite(sim.truth(uav.name).p_G_A))
 
 
 def _profile(name):

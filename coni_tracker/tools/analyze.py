@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -285,6 +286,23 @@ def _rejected(diagnostics) -> int:
     keys = ('rejected non-finite', 'rejected out-of-order', 'measurement dropped',
             'rejected relative states', 'rejected platform estimates', 'setpoints rejected')
     return sum(_int(values, key) for values in last.values() for key in keys)
+
+
+def min_separation(bag, namespaces) -> float:
+    """The least distance [m] between two UAVs of a fleet's run: their world truth
+    (SIM_UAV_ODOM under each namespace) at the stamps they share; inf for fewer than two."""
+    tracks = []
+    for ns in namespaces:
+        msgs = read_bag(bag, [SIM_UAV_ODOM], namespace=ns).get(SIM_UAV_ODOM, [])
+        tracks.append({cv.stamp_ns(m.header.stamp): cv.vec(m.pose.pose.position) for m in msgs})
+    least = math.inf
+    for i, a in enumerate(tracks):
+        for b in tracks[i + 1:]:
+            shared = sorted(a.keys() & b.keys())
+            if shared:
+                d = np.linalg.norm([a[k] - b[k] for k in shared], axis=1)
+                least = min(least, float(d.min()))
+    return least
 
 
 def write_outputs(series: dict, metrics: dict, info: dict, out: Path) -> list[Path]:

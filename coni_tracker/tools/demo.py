@@ -21,6 +21,13 @@ in real time: in this mode every node runs on the system clock (no /clock, no lo
 controller waits for the autopilot to fly its setpoints and takes off (mpc_node `engagement:
 autopilot`), and the loop latency is compensated as measured.
 
+Several UAVs (a scenario with `uavs:`): one onboard stack per UAV, each under the namespace
+/NAME with its own reference; the bag holds each stack's topics under /NAME, the plots and
+metrics of UAV NAME are in DIR/NAME, and the last line's `uavs` has each UAV's metrics, the
+top level the worst UAV's (`worst_uav`) and `min_separation`, the least distance between two
+UAVs [m] (from truth). The UAVs know nothing of each other: each stack tracks its own
+reference, and a scenario keeps them apart by its references alone.
+
 One module for one tool: its arguments, the set-up, the flight and the report are one
 command's flow, each step a function of its own (`prepare`, `fly`, `report`).
 """
@@ -139,7 +146,6 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
     config_file = str(config.resolve()) if config else ''
     lockstep = args.mode == 'lockstep'
     sim_time = not args.mavlink          # a real autopilot flies on the system clock
-    ref = scenario.reference
     params = {
         '/**': {'ros__parameters': {
             'config_file': config_file,
@@ -148,15 +154,20 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
         }},
         '/**/imu_preprocessor': {'ros__parameters': {'use_sim_time': sim_time}},
         '/**/ukf': {'ros__parameters': {'use_sim_time': sim_time}},
-        '/**/mpc': {'ros__parameters': {
-            'use_sim_time': sim_time, 'lockstep': lockstep,
-            'reference_position': [float(v) for v in ref.position],
-            'reference_yaw': float(ref.yaw)}},
+        '/**/mpc': {'ros__parameters': {'use_sim_time': sim_time, 'lockstep': lockstep}},
         '/**/sim': {'ros__parameters': {
             'scenario': scenario_arg, 'duration': float(scenario.duration), 'mode': args.mode,
             'realtime_factor': float(args.realtime_factor),
             'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
     }
+    for uav in scenario.fleet:            # each UAV's stack: its reference, its body frame
+        ref = {'reference_position': [float(v) for v in uav.reference.position],
+               'reference_yaw': float(uav.reference.yaw)}
+        if uav.name:
+            params[f'/{uav.name}/mpc'] = {'ros__parameters': {
+                **ref, 'body_frame_id': interface.within(uav.name, interface.UAV_FRAME)}}
+        else:
+            params['/**/mpc']['ros__parameters'].update(ref)
     if args.mavlink or args.uav_link == 'mavlink':
         params['/**/mpc']['ros__parameters'].update(
             engagement='autopilot', body_rates_topic=interface.MAVLINK_ODOM,
@@ -235,6 +246,11 @@ class Setup:
     params_path: Path
     nodes: tuple[str, ...]
 
+    @property
+    def uavs(self) -> list[str]:
+        """The UAVs' names, each its stack's namespace ('': one UAV, no namespace)."""
+        return [u.name for u in self.scenario.fleet]
+
 
 @dataclass
 class Flight:
@@ -275,6 +291,10 @@ def prepare(args) -> Setup | int:
             load_controller_config(args.config)          # a bad file: one line, exit 2
         if args.latency is not None and not 0.0 <= args.latency <= 0.2:
             raise ConfigError(f'--latency {args.latency}: must lie in [0, 0.2] s')
+        if scenario.uavs and (args.mavlink or args.uav_link != 'ros'):
+            raise ConfigError(f'--scenario {args.scenario}: {len(scenario.uavs)} UAVs (uavs:) '
+                              'fly with the simulator\'s UAVs over ROS only (no --mavlink, '
+                              '--uav-link ros)')
     except ConfigError as exc:
         print(f'coni-tracker-demo: error: {exc}', file=sys.stderr)
         return 2
@@ -333,7 +353,7 @@ def fly(args, setup: Setup) -> Flight:
     record_all = (args.record or ('flight' if args.mavlink else 'all')) == 'all'
     recorder = BagRecorder(setup.bag, exclude=() if record_all else map(
         interface.absolute, (*ESTIMATION_TOPICS, *VIEW_TOPICS)))
-    onboard_topics = [interface.absolute(t) for t in (
+    onboard_topics = [interface.absolute(t, f'/{ns}') for ns in setup.uavs for t in (
         (*ESTIMATION_TOPICS, *FLIGHT_TOPICS) if record_all else FLIGHT_TOPICS)]
     progress = {'t': 0.0, 'origin': None}
 
@@ -359,17 +379,18 @@ def fly(args, setup: Setup) -> Flight:
     status = 'ok'
     try:
         if args.foxglove is not None:
-            view = start_live_view(args.foxglove, scenario.reference.position)
+            view = start_live_view(args.foxglove, scenario.fleet[0])
             executor.add_node(view)
         # against an autopilot the flight runs ahead of the recorder and of everything else
         # on the computer; the onboard nodes' and the bridge's callbacks ahead of all of them
         nice, rt = (FLIGHT_NICE, FLIGHT_RT_PRIORITY) if args.mavlink else (0, 0)
-        start_onboard(group, ros_args, args.separate, nice, rt)
+        for ns in setup.uavs:
+            start_onboard(group, ros_args, args.separate, nice, rt, namespace=ns)
         if 'mavlink_bridge' in nodes:
             group.start('mavlink_bridge', ros_args, nice=nice, rt_priority=rt)
         while not recorder.subscribed(onboard_topics):
             spin_for(executor, 0.1)
-            _check_children(group, nodes)
+            _check_children(group)
             if time.monotonic() - wall0 > 60.0:
                 raise RuntimeError('the onboard nodes did not come up within 60 s')
         group.start('sim', ros_args, nice=nice)
@@ -382,7 +403,7 @@ def fly(args, setup: Setup) -> Flight:
                 spin_for(executor, 0.05)
                 cpu_last.update(group.cpu_seconds())        # the simulator's last sample too
                 bar.update(round(min(progress['t'], bar.total) - bar.n, 2))
-                _check_children(group, nodes)
+                _check_children(group)
                 if time.monotonic() - wall0 > timeout:
                     raise RuntimeError(f'no end of simulation within {timeout:g} s')
             bar.update(round(scenario.duration - bar.n, 2))
@@ -416,15 +437,17 @@ def fly(args, setup: Setup) -> Flight:
                   {name: group.tail(name) for name, code in codes.items() if code != 0})
 
 
-def start_live_view(port: int, p_ref_G):
-    """The Foxglove server of --foxglove (`coni_tracker.tools.live_view`); RuntimeError
-    naming the option when the port is taken."""
+def start_live_view(port: int, uav):
+    """The Foxglove server of --foxglove (`coni_tracker.tools.live_view`) showing `uav` (a
+    `UavEntry`; of several, the first); RuntimeError naming the option when the port is
+    taken."""
     from coni_tracker.tools.live_view import LiveView
     try:
-        view = LiveView(port, p_ref_G)
+        view = LiveView(port, uav.reference.position, namespace=uav.name)
     except RuntimeError as exc:
         raise RuntimeError(f'--foxglove {port}: {exc}') from None
-    print(f'coni-tracker-demo: live view on ws://127.0.0.1:{view.port} (Foxglove: Open '
+    which = f' of UAV {uav.name}' if uav.name else ''
+    print(f'coni-tracker-demo: live view{which} on ws://127.0.0.1:{view.port} (Foxglove: Open '
           'connection -> Foxglove WebSocket)', file=sys.stderr, flush=True)
     return view
 
@@ -444,16 +467,14 @@ def report(args, setup: Setup, flight: Flight) -> int:
         return 130 if flight.status == 'interrupted' else 1
     for name, tail in flight.tails.items():
         print(f'--- {name} log (tail) ---\n{tail}', file=sys.stderr)
-    from coni_tracker.tools.analyze import analyze, read_bag, write_outputs
-    series, metrics, info = analyze(read_bag(setup.bag))
+    metrics = analyze_flight(setup, out)
     metrics['wall_s'] = wall
     metrics['realtime_factor'] = setup.scenario.duration / wall
     metrics['cpu'] = cpu
-    write_outputs(series, metrics, info, out)
     print(f"RMSE {100 * metrics['rmse']:.2f} cm, steady-state {100 * metrics['ss_rmse']:.2f} cm, "
           f"max {100 * metrics['max_error']:.2f} cm, violations "
           f"{100 * metrics['violations']:.1f} %, solve median {metrics['solve_ms']['median']:.2f}"
-          f" ms; plots in {out}", file=sys.stderr)
+          f" ms; plots in {out}{'/<UAV>' if setup.scenario.uavs else ''}", file=sys.stderr)
     if cpu:
         print('coni-tracker-demo: CPU while the scenario ran (share of one core): ' + ', '.join(
             f'{name} {100 * share:.0f} %' for name, share in cpu.items()), file=sys.stderr)
@@ -461,6 +482,30 @@ def report(args, setup: Setup, flight: Flight) -> int:
         print(f'coni-tracker-demo: warning: {line}', file=sys.stderr)
     print(json.dumps(metrics))
     return 1 if failed else 0
+
+
+def analyze_flight(setup: Setup, out: Path) -> dict:
+    """The metrics of the bag (plots, metrics.json, series.npz in `out`); of several UAVs,
+    each one's in out/NAME, `uavs: {NAME: metrics}`, the worst UAV's (highest RMSE) at the
+    top level with `worst_uav`, and `min_separation` [m]."""
+    from coni_tracker.tools.analyze import analyze, min_separation, read_bag, write_outputs
+    if not setup.scenario.uavs:
+        series, metrics, info = analyze(read_bag(setup.bag))
+        write_outputs(series, metrics, info, out)
+        return metrics
+    per_uav = {}
+    for name in setup.uavs:
+        series, metrics, info = analyze(read_bag(setup.bag, namespace=name))
+        write_outputs(series, metrics, info, out / name)
+        per_uav[name] = metrics
+        print(f'coni-tracker-demo: UAV {name}: RMSE {100 * metrics["rmse"]:.2f} cm, max '
+              f'{100 * metrics["max_error"]:.2f} cm', file=sys.stderr)
+    worst = max(per_uav, key=lambda name: per_uav[name]['rmse'])
+    separation = min_separation(setup.bag, setup.uavs)
+    print(f'coni-tracker-demo: least distance between two UAVs {separation:.2f} m',
+          file=sys.stderr)
+    return {**per_uav[worst], 'worst_uav': worst, 'min_separation': separation,
+            'uavs': per_uav}
 
 
 def land_and_disarm(node, executor, timeout: float) -> None:
@@ -498,11 +543,11 @@ def _cpu_fractions(before: dict, after: dict, own: float, wall: float) -> dict[s
     return out
 
 
-def _check_children(group: ProcessGroup, names) -> None:
-    done = group.poll()
-    for name in names:
-        if name in done:
-            raise RuntimeError(f'{name} exited with code {done[name]}:\n{group.tail(name)}')
+def _check_children(group: ProcessGroup) -> None:
+    """RuntimeError if a node process other than the simulator (which ends the run) exited."""
+    for name, code in group.poll().items():
+        if name != 'sim':
+            raise RuntimeError(f'{name} exited with code {code}:\n{group.tail(name)}')
 
 
 if __name__ == '__main__':

@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='ablation configuration (paper Table 5); default: the config\'s (full)')
     p.add_argument('--seed', type=int, help='override the scenario seed')
     p.add_argument('--noise-scale', type=float, help='override noise.scale')
+    p.add_argument('--uav', metavar='NAME',
+                   help='a scenario of several UAVs (uavs:): evaluate UAV NAME alone')
     p.add_argument('--config', help='controller YAML (default: built-in defaults)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='controller override, e.g. --set mpc.horizon=40 (repeatable)')
@@ -53,7 +55,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     limit_blas_threads()
     from sim_bridge.closed_loop import run_closed_loop
-    from sim_bridge.scenario import load_scenario
+    from sim_bridge.scenario import load_scenario, one_uav
     try:
         overrides = parse_set(args.scenario_set)
         if args.seed is not None:
@@ -61,6 +63,12 @@ def main(argv=None) -> int:
         if args.noise_scale is not None:
             overrides['noise.scale'] = args.noise_scale
         scenario = load_scenario(args.scenario, overrides)
+        if scenario.uavs or args.uav:
+            if not args.uav:
+                raise ConfigError(f'scenario {scenario.name} flies {len(scenario.uavs)} UAVs ('
+                                  f'{", ".join(u.name for u in scenario.uavs)}): pick one with '
+                                  '--uav NAME (coni-tracker-demo flies them all)')
+            scenario = one_uav(scenario, args.uav)
         cfg = load_controller_config(args.config, parse_set(args.set))
         if args.out is not None and args.out.exists() and not args.out.is_dir():
             raise ConfigError(f'--out {args.out}: exists and is not a directory')

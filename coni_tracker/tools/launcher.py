@@ -103,19 +103,25 @@ class ProcessGroup:
         self.priority_refused = False
 
     def start(self, name: str, ros_args: list[str], module: str | None = None,
-              args: tuple[str, ...] = (), nice: int = 0, rt_priority: int = 0) -> NodeProcess:
+              args: tuple[str, ...] = (), nice: int = 0, rt_priority: int = 0,
+              namespace: str = '') -> NodeProcess:
         """Start node `name` (module `NODES[name]`, or `module` with program `args`: then the
         node names are the module's own, e.g. the composed process). `nice` < 0 raises its
         scheduling priority (root only; otherwise it runs at the normal one, said once);
-        `rt_priority` > 0 runs its callbacks under SCHED_FIFO (the node's --rt-priority)."""
+        `rt_priority` > 0 runs its callbacks under SCHED_FIFO (the node's --rt-priority).
+        `namespace`: its nodes run under /namespace; the process is then NAMESPACE/name
+        (its log NAMESPACE/name.log)."""
         remap = [] if module else ['-r', f'__node:={name}']
+        if namespace:
+            remap += ['-r', f'__ns:=/{namespace}']
         rt = ('--rt-priority', str(rt_priority)) if rt_priority else ()
         cmd = [sys.executable, '-m', module or NODES[name], *args, *rt, '--ros-args', *remap,
                *ros_args]
+        key = f'{namespace}/{name}' if namespace else name
         log = None
         if self.log_dir is not None:
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = self.log_dir / f'{name}.log'
+            log = self.log_dir / f'{key}.log'
+            log.parent.mkdir(parents=True, exist_ok=True)
         popen = subprocess.Popen(cmd, env=self.env,
                                  stdout=subprocess.PIPE if log else None,
                                  stderr=subprocess.STDOUT if log else None,
@@ -123,18 +129,18 @@ class ProcessGroup:
         copier = None
         if log is not None:
             copier = threading.Thread(target=_copy_to_file, args=(popen.stdout, log),
-                                      name=f'log-{name}', daemon=True)
+                                      name=f'log-{key}', daemon=True)
             copier.start()
         if nice:          # before the child starts its threads: they inherit the priority
             try:
                 set_priority(popen.pid, nice, own_session=self.new_session)
             except OSError as exc:
                 if not self.priority_refused:
-                    print(f'coni-tracker: {name} runs at the normal priority ({exc.strerror}: '
+                    print(f'coni-tracker: {key} runs at the normal priority ({exc.strerror}: '
                           'raising it needs root or CAP_SYS_NICE)', file=sys.stderr)
                 self.priority_refused = True
-        self.procs[name] = NodeProcess(name, popen, log, copier=copier)
-        return self.procs[name]
+        self.procs[key] = NodeProcess(key, popen, log, copier=copier)
+        return self.procs[key]
 
     def poll(self) -> dict[str, int]:
         """{name: return code} of the processes that have exited."""
@@ -204,15 +210,15 @@ def settings_file(which: str, mode: str = 'lockstep') -> Path:
 
 
 def start_onboard(group: ProcessGroup, ros_args: list[str], separate: bool = False,
-                  nice: int = 0, rt_priority: int = 0) -> list[str]:
-    """The onboard nodes as one process (`COMPOSED`) or three; returns the process names."""
+                  nice: int = 0, rt_priority: int = 0, namespace: str = '') -> list[str]:
+    """The onboard nodes as one process (`COMPOSED`) or three, under /`namespace`; returns
+    the process names."""
     if separate:
-        for name in ONBOARD:
-            group.start(name, ros_args, nice=nice, rt_priority=rt_priority)
-        return list(ONBOARD)
-    group.start(COMPOSED, ros_args, module='coni_tracker.nodes.composed', args=('--no-sim',),
-                nice=nice, rt_priority=rt_priority)
-    return [COMPOSED]
+        return [group.start(name, ros_args, nice=nice, rt_priority=rt_priority,
+                            namespace=namespace).name for name in ONBOARD]
+    return [group.start(COMPOSED, ros_args, module='coni_tracker.nodes.composed',
+                        args=('--no-sim',), nice=nice, rt_priority=rt_priority,
+                        namespace=namespace).name]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,8 +1,9 @@
 """A live view of a flight in Foxglove: a Foxglove WebSocket server fed from the ROS graph.
 
-`LiveView(port, p_ref_G)` is an rclpy node that serves, on ws://127.0.0.1:PORT (the Foxglove
-SDK's WebSocket server, subprotocol foxglove.sdk.v1; in Foxglove: Open connection ->
-Foxglove WebSocket):
+`LiveView(port, p_ref_G, namespace='')` is an rclpy node that serves, on ws://127.0.0.1:PORT
+(the Foxglove SDK's WebSocket server, subprotocol foxglove.sdk.v1; in Foxglove: Open
+connection -> Foxglove WebSocket), the UAV whose stack runs under /`namespace` (the ROS topics
+below then read under it, the UGV's stay global):
 
   /tf                  foxglove.FrameTransforms: world -> ugv and world -> uav (the simulator's
                        truth, /sim/ugv/odom and /sim/uav/odom)
@@ -54,8 +55,10 @@ def _pose(p, q_wxyz):
 class LiveView(Node):
     """The Foxglove server and the subscriptions that feed it (see the module docstring)."""
 
-    def __init__(self, port: int, p_ref_G, *, host: str = '127.0.0.1', **kwargs):
+    def __init__(self, port: int, p_ref_G, *, host: str = '127.0.0.1', namespace: str = '',
+                 **kwargs):
         super().__init__('live_view', **kwargs)
+        ns = f'/{namespace}' if namespace else '/'     # the UAV stack's (fleet: one UAV's)
         self.server = foxglove.start_server(name='coni_tracker', host=host, port=port)
         self.port = self.server.port
         self.ch_tf = FrameTransformsChannel(TF_TOPIC)
@@ -67,15 +70,15 @@ class LiveView(Node):
         self.p_ref_G = np.asarray(p_ref_G, dtype=float)
         sensor, command = interface.SENSOR_SUB_QOS, interface.COMMAND_QOS
         for topic in (interface.SIM_UGV_ODOM, interface.SIM_UAV_ODOM):
-            self.create_subscription(Odometry, interface.absolute(topic), self._on_world,
+            self.create_subscription(Odometry, interface.absolute(topic, ns), self._on_world,
                                      command)
-        self.create_subscription(Odometry, interface.absolute(interface.RELATIVE_ODOM),
+        self.create_subscription(Odometry, interface.absolute(interface.RELATIVE_ODOM, ns),
                                  self._on_relative, sensor)
-        self.create_subscription(PoseStamped, interface.absolute(interface.REFERENCE),
+        self.create_subscription(PoseStamped, interface.absolute(interface.REFERENCE, ns),
                                  self._on_reference, command)
-        self.create_subscription(Path, interface.absolute(interface.MPC_PREDICTION),
+        self.create_subscription(Path, interface.absolute(interface.MPC_PREDICTION, ns),
                                  self._on_prediction, command)
-        self.create_subscription(TwistStamped, interface.absolute(interface.SETPOINT),
+        self.create_subscription(TwistStamped, interface.absolute(interface.SETPOINT, ns),
                                  self._on_setpoint, command)
 
     def _on_world(self, m: Odometry) -> None:
