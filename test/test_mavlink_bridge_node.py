@@ -148,3 +148,75 @@ def test_setpoints_out_state_in(ctx):
         io.destroy_node()
         node.destroy_node()
         ap.close()
+
+
+def test_the_bridge_is_a_lifecycle_node_configure_opens_the_link_activate_forwards(ctx):
+    from lifecycle_msgs.msg import State, Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    port = free_port()
+    node = make(ctx, url=f'udpin:127.0.0.1:{port}', autostart=False)
+    ap = Autopilot(port)
+    io = rclpy.create_node('io', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(io)
+    get = io.create_client(GetState, f'/{node.get_name()}/get_state')
+    change = io.create_client(ChangeState, f'/{node.get_name()}/change_state')
+    pub = io.create_publisher(TwistStamped, interface.SETPOINT, interface.COMMAND_QOS)
+
+    def call(client, request):
+        assert client.wait_for_service(timeout_sec=5.0)
+        future = client.call_async(request)
+        assert ros_support.spin_until(ex, future.done, 5.0)
+        return future.result()
+
+    def state() -> int:
+        return call(get, GetState.Request()).current_state.id
+
+    def transition(tid: int) -> bool:
+        return call(change, ChangeState.Request(transition=Transition(id=tid))).success
+
+    def forwarded_after_a_setpoint() -> int:
+        msg = TwistStamped()
+        msg.twist.linear.z = GRAVITY
+        pub.publish(msg)
+        sent = []
+        ros_support.spin_until(ex, lambda: sent.extend(ap.read('SET_ATTITUDE_TARGET')) or sent,
+                               1.0)
+        return len(sent)
+
+    try:
+        assert state() == State.PRIMARY_STATE_UNCONFIGURED and node.bridge is None
+        assert ros_support.spin_until(ex, lambda: pub.get_subscription_count() > 0, 5.0)
+        assert forwarded_after_a_setpoint() == 0 and node.not_active >= 1
+        assert node.diagnostics()[1].startswith('lifecycle unconfigured')
+        assert transition(Transition.TRANSITION_CONFIGURE)
+        assert state() == State.PRIMARY_STATE_INACTIVE
+        ap.heartbeat()
+        assert ros_support.spin_until(ex, lambda: node.bridge.link == 'up', 5.0)
+        assert forwarded_after_a_setpoint() == 0          # inactive: the link only
+        assert transition(Transition.TRANSITION_ACTIVATE)
+        assert state() == State.PRIMARY_STATE_ACTIVE
+        assert forwarded_after_a_setpoint() >= 1
+        assert transition(Transition.TRANSITION_DEACTIVATE)
+        ap.read()
+        assert forwarded_after_a_setpoint() == 0
+        assert transition(Transition.TRANSITION_CLEANUP)
+        assert state() == State.PRIMARY_STATE_UNCONFIGURED and node.bridge is None
+        assert transition(Transition.TRANSITION_CONFIGURE)   # the port was released
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        io.destroy_node()
+        ap.close()
+
+
+def test_a_bad_url_fails_configure_and_leaves_the_node_unconfigured(ctx):
+    node = make(ctx, url='udpin:nonsense', autostart=False)
+    try:
+        from rclpy.lifecycle import TransitionCallbackReturn
+        assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+        assert node.bridge is None and 'url' in node._configure_error
+        assert node._state_machine.current_state[1] == 'unconfigured'
+    finally:
+        node.destroy_node()

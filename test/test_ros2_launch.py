@@ -64,3 +64,68 @@ def test_sim_launch_flies_a_shipped_scenario_to_its_end(workspace, composed):
     assert log.count('process has finished cleanly') == started, log
     assert 'Traceback' not in log and 'FATAL' not in log, log
     assert launch.returncode == 0, log
+
+
+def _run(cmd: str, cwd: Path, timeout: float = 60.0) -> str:
+    """`cmd` under the ROS setup and the workspace's install, its output."""
+    proc = _bash(f'source install/local_setup.bash && {cmd}', cwd)
+    out, _ = proc.communicate(timeout=timeout)
+    return out
+
+
+def _stop(proc: subprocess.Popen) -> str:
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    return out
+
+
+def test_in_a_namespace_under_the_real_cli(workspace):
+    """sim.launch.py namespace:=uav1 in real time: the onboard nodes under /uav1, a reliable
+    `ros2 topic echo` gets the UGV IMU, the predicted path has one pose per horizon step."""
+    import ros_support
+
+    from coni_tracker.config import ControllerConfig
+    ros_support.isolate()
+    launch = _bash('source install/local_setup.bash && exec ros2 launch coni_tracker '
+                   'sim.launch.py scenario:=low_dynamic mode:=realtime namespace:=uav1',
+                   workspace)
+    try:
+        time.sleep(8.0)
+        nodes = _run('ros2 node list --no-daemon --spin-time 4', workspace)
+        imu = _run('ros2 topic echo --once --qos-reliability reliable --timeout 20 '
+                   '/ugv/imu sensor_msgs/msg/Imu --field header.frame_id', workspace)
+        path = _run('ros2 topic echo --once --timeout 20 /uav1/uav/mpc/prediction '
+                    'nav_msgs/msg/Path --no-arr --field header.frame_id', workspace)
+        poses = _run('python3 -c "import rclpy, time; from nav_msgs.msg import Path; '
+                     'rclpy.init(); n = rclpy.create_node(\'probe\'); got = []; '
+                     'n.create_subscription(Path, \'/uav1/uav/mpc/prediction\', got.append, 10); '
+                     't = time.monotonic()\nwhile not got and time.monotonic() - t < 20: '
+                     'rclpy.spin_once(n, timeout_sec=0.1)\nprint(\'POSES\', len(got[0].poses) '
+                     'if got else -1)"', workspace)
+    finally:
+        log = _stop(launch)
+    assert {'/uav1/mpc', '/uav1/ukf', '/uav1/imu_preprocessor', '/uav1/sim'} <= set(
+        nodes.split()), nodes + log[-2000:]
+    assert 'ugv_imu' in imu, imu
+    assert 'ugv' in path, path
+    assert f'POSES {ControllerConfig().mpc.horizon}' in poses, poses
+
+
+def test_the_bridge_answers_ros2_lifecycle(workspace):
+    from mavlink_support import free_port
+    bridge = _bash('source install/local_setup.bash && exec ros2 run coni_tracker '
+                   f'mavlink_bridge_node --ros-args -p url:=udpin:127.0.0.1:{free_port()} '
+                   '-p autostart:=false', workspace)
+    try:
+        time.sleep(3.0)
+        cli = 'ros2 lifecycle {} --no-daemon --spin-time 4 /mavlink_bridge'
+        before = _run(cli.format('get'), workspace)
+        configure = _run('ros2 lifecycle set /mavlink_bridge configure', workspace)
+        activate = _run('ros2 lifecycle set /mavlink_bridge activate', workspace)
+        after = _run(cli.format('get'), workspace)
+    finally:
+        log = _stop(bridge)
+    assert before.startswith('unconfigured'), before + log
+    assert 'Transitioning successful' in configure and 'Transitioning successful' in activate
+    assert after.startswith('active'), after + log
+    assert 'MAVLink bridge on udpin' in log and 'Traceback' not in log, log

@@ -24,6 +24,13 @@ Services (std_srvs/Trigger; success = the command was sent, the log shows its AC
   /uav/mavlink/{offboard,arm,disarm,land,hold}
 Parameters: one per field of `coni_tracker.px4.config.BridgeConfig` (config/mavlink_bridge.yaml
 restates the defaults), read at start-up; `hover_throttle` can also be set at run time.
+
+A managed (lifecycle) node, as ROS drivers are: configure opens the MAVLink link (and starts
+reading it: state, odometry, services), activate forwards the setpoints, deactivate stops
+forwarding them (the autopilot then sees its offboard stream end: its own loss failsafe,
+COM_OF_LOSS_T on PX4), cleanup and shutdown close the link. With `autostart` (the default)
+it configures and activates itself at start (a bad parameter: exit 2); `autostart: false`
+waits in `unconfigured` for `ros2 lifecycle set /mavlink_bridge configure`, then `activate`.
 """
 from __future__ import annotations
 
@@ -34,6 +41,7 @@ import numpy as np
 from geometry_msgs.msg import QuaternionStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
@@ -57,7 +65,7 @@ RUNTIME_SETTABLE = ('hover_throttle',)
 COMMANDS = ('offboard', 'arm', 'disarm', 'land', 'hold')
 
 
-class MavlinkBridgeNode(DiagnosedNode):
+class MavlinkBridgeNode(DiagnosedNode, LifecycleNode):
     NODE_NAME = 'mavlink_bridge'
 
     def __init__(self, **kwargs):
@@ -68,17 +76,13 @@ class MavlinkBridgeNode(DiagnosedNode):
                                    read_only=True)
         self.body_frame = declare(self, 'body_frame', interface.UAV_FRAME,
                                   'frame id of the UAV body (FLU)', read_only=True)
-        key = None
-        if self.cfg.signing_key_file:
-            try:
-                key = load_signing_key(self.cfg.signing_key_file,
-                                       passphrase=self.cfg.signing_passphrase)
-            except ValueError as exc:
-                raise StartupError(f'parameter signing_key_file: {exc}') from None
-        try:
-            self.bridge = Px4Bridge(self.cfg, log=self._log, signing_key=key)
-        except ValueError as exc:
-            raise StartupError(f'parameter url: {exc}') from None
+        autostart = declare(self, 'autostart', True, 'configure (open the link) and activate '
+                            '(forward setpoints) at start; false: wait for the lifecycle '
+                            'transitions', read_only=True)
+        self.bridge: Px4Bridge | None = None       # configured: the open link
+        self.forwarding = False                    # active
+        self.timer = None
+        self._configure_error = ''
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
 
@@ -99,6 +103,7 @@ class MavlinkBridgeNode(DiagnosedNode):
                                                     self._on_setpoint, interface.COMMAND_QOS)
         self._attitude: tuple[int, object] | None = None    # (stamp ns, quaternion) latest
         self.attitude_unpaired = 0
+        self.not_active = 0                 # setpoints received while not active
         if self.cfg.setpoint_mode == 'attitude':
             self.create_decoded_subscription(QuaternionStamped, interface.ATTITUDE_TARGET,
                                              self._on_attitude_target, interface.COMMAND_QOS)
@@ -106,12 +111,65 @@ class MavlinkBridgeNode(DiagnosedNode):
                                              self._service(name)) for name in COMMANDS]
         self._published_state = None
         self._odom_count = 0
-        self._latency: list[float] = []
+        if autostart:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise StartupError(self._configure_error)
+            self.trigger_activate()
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the link (a bad url or signing key: FAILURE, the reason logged)."""
+        key = None
+        try:
+            if self.cfg.signing_key_file:
+                try:
+                    key = load_signing_key(self.cfg.signing_key_file,
+                                           passphrase=self.cfg.signing_passphrase)
+                except ValueError as exc:
+                    raise ValueError(f'parameter signing_key_file: {exc}') from None
+            try:
+                self.bridge = Px4Bridge(self.cfg, log=self._log, signing_key=key)
+            except ValueError as exc:
+                raise ValueError(f'parameter url: {exc}') from None
+        except ValueError as exc:
+            self._configure_error = str(exc)
+            self.get_logger().error(f'configure failed: {exc}')
+            return TransitionCallbackReturn.FAILURE
+        self._published_state = None
+        self._odom_count = self._truth_count = 0
         self.timer = self.create_timer(POLL_PERIOD, self._on_poll, clock=self._steady)
         self.get_logger().info(f'MAVLink bridge on {self.cfg.url} -> system '
                                f'{self.cfg.target_system}, signing '
                                f'{"on" if key else "off"}, auto_offboard '
                                f'{self.cfg.auto_offboard}, auto_arm {self.cfg.auto_arm}')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.forwarding = True
+        self.get_logger().info('active: forwarding setpoints')
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.forwarding = False
+        self.get_logger().info('inactive: setpoints are not forwarded')
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.forwarding = False
+        self._close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _close(self) -> None:
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
+        if self.bridge is not None:
+            self.bridge.close()
+            self.bridge = None
 
     def _wall(self) -> float:
         return self._steady.now().nanoseconds * 1e-9
@@ -141,6 +199,8 @@ class MavlinkBridgeNode(DiagnosedNode):
         changes = {p.name: p.value for p in params if p.name in RUNTIME_SETTABLE}
         if changes:
             self.cfg = replace(self.cfg, **changes)
+            if self.bridge is None:                 # configure builds it from self.cfg
+                return
             c = self.cfg
             self.bridge.thrust_model = ThrustModel(c.hover_throttle, c.throttle_min,
                                                    c.throttle_max)
@@ -148,6 +208,9 @@ class MavlinkBridgeNode(DiagnosedNode):
 
     def _service(self, name: str):
         def handle(_request, response):
+            if self.bridge is None:
+                response.success, response.message = False, 'not configured (lifecycle)'
+                return response
             why = self.bridge.command(self._wall(), name)
             response.success = not why
             response.message = why or f'{name} sent'
@@ -159,6 +222,9 @@ class MavlinkBridgeNode(DiagnosedNode):
         self._attitude = (stamp_ns(msg.header.stamp), msg.quaternion)
 
     def _on_setpoint(self, msg: TwistStamped) -> None:
+        if not self.forwarding or self.bridge is None:
+            self.not_active += 1
+            return
         t_in = time.perf_counter()
         w = msg.twist.angular
         R_A_Ad = None
@@ -209,9 +275,15 @@ class MavlinkBridgeNode(DiagnosedNode):
 
     # -- diagnostics -------------------------------------------------------------------------
     def diagnostics(self):
+        lifecycle = self._state_machine.current_state[1]
+        if self.bridge is None:
+            return WARN, f'lifecycle {lifecycle}: no link', {
+                'lifecycle state': lifecycle, 'url': self.cfg.url,
+                'setpoints while not active': self.not_active}
         b, s, v = self.bridge, self.bridge.stats, self.bridge.vehicle
         lat = np.asarray(b.take_latencies() or [0.0])
         values = {
+            'lifecycle state': lifecycle, 'setpoints while not active': self.not_active,
             'url': self.cfg.url, 'link': b.link, 'autopilot address': b.autopilot_address,
             'autopilot mode': v.mode, 'armed': v.armed,
             'engage': b.engage, 'watchdog': b.watchdog, 'signing': b.signing,
@@ -242,6 +314,8 @@ class MavlinkBridgeNode(DiagnosedNode):
         }
         if b.link != 'up':
             return WARN, f'autopilot link {b.link}', values
+        if not self.forwarding:
+            return WARN, f'lifecycle {lifecycle}: setpoints not forwarded', values
         if b.engage == 'failed':
             return ERROR, 'automatic engagement failed', values
         if b.watchdog in ('stopped', 'descend'):
@@ -249,7 +323,7 @@ class MavlinkBridgeNode(DiagnosedNode):
         return OK, f'{v.mode}, {"armed" if v.armed else "disarmed"}', values
 
     def destroy_node(self):
-        self.bridge.close()
+        self._close()
         return super().destroy_node()
 
 
