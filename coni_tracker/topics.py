@@ -43,6 +43,8 @@ MAVLINK_ENGAGED = 'uav/mavlink/engaged'                # std_msgs/Bool, latched:
 MAVLINK_LANDED = 'uav/mavlink/landed'                  # std_msgs/Bool, latched (land detector)
 MAVLINK_TRUTH = 'uav/mavlink/ground_truth'             # nav_msgs/Odometry, a simulator's truth
 CLOCK = '/clock'                                       # rosgraph_msgs/Clock
+TF = '/tf'                                             # tf2_msgs/TFMessage (where installed)
+TF_STATIC = '/tf_static'
 DIAGNOSTICS = '/diagnostics'                           # diagnostic_msgs/DiagnosticArray ~1 Hz
 
 
@@ -73,6 +75,6 @@ __all__ = [
     'MAVLINK_NS', 'MAVLINK_ODOM', 'MAVLINK_TRUTH', 'MEASURED_ACCEL', 'MEASURED_IMU',
     'MPC_CONFIG', 'MPC_MARKERS', 'MPC_PREDICTION', 'MPC_STATUS', 'PREVIEW_ACCEL', 'PREVIEW_TWIST',
     'REFERENCE', 'RELATIVE_ODOM', 'SETPOINT', 'SIM_SCENARIO', 'SIM_UAV_ODOM',
-    'SIM_UGV_ACCEL', 'SIM_UGV_ODOM', 'UAV_FRAME', 'UGV_FRAME', 'UGV_IMU', 'UGV_IMU_FRAME',
-    'WORLD_FRAME', 'absolute', 'within'
+    'SIM_UGV_ACCEL', 'SIM_UGV_ODOM', 'TF', 'TF_STATIC', 'UAV_FRAME', 'UGV_FRAME', 'UGV_IMU',
+    'UGV_IMU_FRAME', 'WORLD_FRAME', 'absolute', 'within'
 ]

@@ -50,6 +50,10 @@ UAV link (`uav_link`):
            adjustment leaves apart from the stamps) and never slips behind it. The graph is
            ready once odometry has arrived. The simulator's own UAV is not integrated.
 
+TF (where tf2_msgs is importable: an apt ROS install; the PyPI wheels lack it): /tf_static
+`ugv` -> `ugv_imu` (the scenario's lever arm and mounting) and /tf `world` -> `ugv`, `world` ->
+`uav` (each UAV's frame) from truth at `truth_rate`, for RViz; without tf2_msgs, no TF.
+
 Several UAVs (a scenario with `uavs:`, uav_link ros only): each UAV NAME has its own topics
 under NAME/ (NAME/uav/relative/odom, NAME/sim/uav/odom, the setpoint NAME/uav/cmd/rate_thrust;
 frame id NAME/uav), where the stack under the namespace /NAME finds them; the IMU, the UGV
@@ -75,7 +79,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
-from coni_tracker.frames import rot_to_quat
+from coni_tracker.frames import rot_to_quat, rpy_to_rot
 from coni_tracker.nodes import interface
 from coni_tracker.nodes.base import DiagnosedNode
 from coni_tracker.nodes.conversions import (
@@ -85,6 +89,7 @@ from coni_tracker.nodes.conversions import (
     relative_state_to_odom,
     sec_to_stamp,
     setpoint_from_msg,
+    transform_stamped,
     world_from_odom,
     world_odom,
 )
@@ -98,6 +103,11 @@ from sim_bridge.scenario import load_scenario
 from sim_bridge.sensors import RelativeSensor, noise_streams, relative_from_world
 from sim_bridge.sim_config import SimNodeConfig
 from sim_bridge.simulator import Simulator
+
+try:
+    from tf2_msgs.msg import TFMessage
+except ImportError:          # not among the PyPI wheels: no TF
+    TFMessage = None
 
 # sim_bridge.px4_endpoint (pymavlink) is imported in mavlink mode only
 
@@ -176,6 +186,15 @@ class SimNode(DiagnosedNode):
         self.pub_clock = self.create_publisher(Clock, interface.CLOCK, interface.CLOCK_PUB_QOS)
         self.pub_scenario = self.create_publisher(String, interface.SIM_SCENARIO,
                                                   interface.LATCHED_QOS)
+        self.pub_tf = None
+        if TFMessage is not None:
+            self.pub_tf = self.create_publisher(TFMessage, interface.TF, interface.COMMAND_QOS)
+            self.pub_tf_static = self.create_publisher(TFMessage, interface.TF_STATIC,
+                                                       interface.LATCHED_QOS)
+            imu = self.scenario.imu
+            self.pub_tf_static.publish(TFMessage(transforms=[transform_stamped(
+                0.0, self.frames['ugv'], self.frames['imu'], imu.lever_arm,
+                rot_to_quat(rpy_to_rot(*imu.mount_rpy)))]))
         self.sub_setpoint = {}
         self.sub_uav_odom = None
         if self.cfg.uav_link == 'ros':
@@ -446,17 +465,20 @@ class SimNode(DiagnosedNode):
             self.endpoint.send_telemetry(t, self.sim.uav.truth())
 
     def _truth_wanted(self) -> bool:
-        return subscribed(self.pub_ugv, self.pub_accel, *self.pub_uav.values())
+        return subscribed(self.pub_ugv, self.pub_accel, *self.pub_uav.values(),
+                          *([self.pub_tf] if self.pub_tf is not None else []))
 
     def _publish_truth(self) -> None:
         world = self.frames['world']
         t = self.sim.t + self._origin
+        poses = []              # (child frame, p_W, q_W) for TF
         if self.cfg.uav_link != 'external':
             g = self.sim.ugv_truth()
             for name, flight in self.sim.flights.items():
                 a = flight.uav.truth()
                 self.pub_uav[name].publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A,
                                                       world, self.uav_frames[name]))
+                poses.append((self.uav_frames[name], a.p_W_A, a.q_W_A))
         else:
             g = self.sim.ugv_truth()
             if self.uav_external is not None:
@@ -467,8 +489,13 @@ class SimNode(DiagnosedNode):
                 p = p + v * min(max(self.sim.t - t_uav, 0.0), MAX_TRUTH_EXTRAPOLATION)
                 self.pub_uav[''].publish(world_odom(t, p, v, q, omega, world,
                                                     self.frames['uav']))
+                poses.append((self.frames['uav'], p, q))
         self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
                                         self.frames['ugv']))
+        if self.pub_tf is not None:
+            poses.append((self.frames['ugv'], g.p_W_G, g.q_W_G))
+            self.pub_tf.publish(TFMessage(transforms=[
+                transform_stamped(t, world, child, p, q) for child, p, q in poses]))
         self.pub_accel.publish(platform_truth_msg(t, g.a_app_G, g.alpha_G,
                                                   self.frames['ugv']))
 

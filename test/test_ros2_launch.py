@@ -81,34 +81,44 @@ def _stop(proc: subprocess.Popen) -> str:
 
 def test_in_a_namespace_under_the_real_cli(workspace):
     """sim.launch.py namespace:=uav1 in real time: the onboard nodes under /uav1, a reliable
-    `ros2 topic echo` gets the UGV IMU, the predicted path has one pose per horizon step."""
+    `ros2 topic echo` gets the UGV IMU, the predicted path has one pose per horizon step, TF
+    has world -> ugv and the static ugv -> ugv_imu."""
     import ros_support
+    import yaml
 
     from coni_tracker.config import ControllerConfig
+    from coni_tracker.params import to_dict
+    from sim_bridge.scenario import load_scenario
     ros_support.isolate()
+    scenario = workspace / 'long.yaml'        # long enough for the CLI's calls in real time
+    scenario.write_text(yaml.safe_dump(to_dict(load_scenario('low_dynamic',
+                                                             {'duration': 90.0}))))
     launch = _bash('source install/local_setup.bash && exec ros2 launch coni_tracker '
-                   'sim.launch.py scenario:=low_dynamic mode:=realtime namespace:=uav1',
+                   f'sim.launch.py scenario:={scenario} mode:=realtime namespace:=uav1',
                    workspace)
     try:
-        time.sleep(8.0)
+        time.sleep(6.0)
         nodes = _run('ros2 node list --no-daemon --spin-time 4', workspace)
-        imu = _run('ros2 topic echo --once --qos-reliability reliable --timeout 20 '
+        tf_static = _run('ros2 topic echo --once --timeout 10 --qos-durability transient_local '
+                         '--qos-reliability reliable '
+                         '/tf_static tf2_msgs/msg/TFMessage', workspace)
+        path = _run('python3 -c "import rclpy, time; from nav_msgs.msg import Path; '
+                    'rclpy.init(); n = rclpy.create_node(\'probe\'); got = []; '
+                    'n.create_subscription(Path, \'/uav1/uav/mpc/prediction\', got.append, 10); '
+                    't = time.monotonic()\nwhile not got and time.monotonic() - t < 10: '
+                    'rclpy.spin_once(n, timeout_sec=0.1)\nprint(\'PATH\', '
+                    'got[0].header.frame_id, len(got[0].poses)) if got else None"', workspace)
+        tf = _run('ros2 topic echo --once --timeout 10 /tf tf2_msgs/msg/TFMessage', workspace)
+        imu = _run('ros2 topic echo --once --qos-reliability reliable --timeout 10 '
                    '/ugv/imu sensor_msgs/msg/Imu --field header.frame_id', workspace)
-        path = _run('ros2 topic echo --once --timeout 20 /uav1/uav/mpc/prediction '
-                    'nav_msgs/msg/Path --no-arr --field header.frame_id', workspace)
-        poses = _run('python3 -c "import rclpy, time; from nav_msgs.msg import Path; '
-                     'rclpy.init(); n = rclpy.create_node(\'probe\'); got = []; '
-                     'n.create_subscription(Path, \'/uav1/uav/mpc/prediction\', got.append, 10); '
-                     't = time.monotonic()\nwhile not got and time.monotonic() - t < 20: '
-                     'rclpy.spin_once(n, timeout_sec=0.1)\nprint(\'POSES\', len(got[0].poses) '
-                     'if got else -1)"', workspace)
     finally:
         log = _stop(launch)
     assert {'/uav1/mpc', '/uav1/ukf', '/uav1/imu_preprocessor', '/uav1/sim'} <= set(
         nodes.split()), nodes + log[-2000:]
     assert 'ugv_imu' in imu, imu
-    assert 'ugv' in path, path
-    assert f'POSES {ControllerConfig().mpc.horizon}' in poses, poses
+    assert "frame_id: world" in tf and "child_frame_id: ugv" in tf, tf      # where tf2_msgs is
+    assert "child_frame_id: ugv_imu" in tf_static, tf_static
+    assert f'PATH ugv {ControllerConfig().mpc.horizon}' in path, path
 
 
 def test_the_bridge_answers_ros2_lifecycle(workspace):

@@ -272,3 +272,14 @@ def test_the_analyzer_reads_a_stack_recorded_under_a_namespace(tmp_path):
     assert [m.data for m in ours[TOPICS['scenario']]] == ['shared']
     plain = read_bag(tmp_path / 'bag')
     assert [m.data for m in plain[TOPICS['config']]] == ['another stack']
+
+
+def test_a_transform_places_the_child_frame_as_its_world_odometry_does():
+    q = rot_to_quat(rpy_to_rot(0.1, -0.2, 0.7))
+    tf = cv.transform_stamped(2.5, 'world', 'lead/uav', [1.0, -2.0, 3.0], q)
+    odom = cv.world_odom(2.5, [1.0, -2.0, 3.0], np.zeros(3), q, np.zeros(3), 'world', 'lead/uav')
+    assert (tf.header.frame_id, tf.child_frame_id) == ('world', 'lead/uav')
+    assert cv.stamp_ns(tf.header.stamp) == cv.stamp_ns(odom.header.stamp) == 2_500_000_000
+    t, r = tf.transform.translation, tf.transform.rotation
+    np.testing.assert_array_equal([t.x, t.y, t.z], cv.vec(odom.pose.pose.position))
+    np.testing.assert_array_equal([r.w, r.x, r.y, r.z], cv.quat(odom.pose.pose.orientation))

@@ -306,6 +306,19 @@ def world_odom(t: float, p_W, v_W, q_W_B, omega_B, frame_id: str, child_frame_id
     return m
 
 
+def transform_stamped(t: float, parent: str, child: str, p_P_C, q_P_C):
+    """geometry_msgs/TransformStamped of frame `child` in `parent` (origin p_P_C, rotation
+    q_P_C wxyz), the element of a tf2_msgs/TFMessage."""
+    from geometry_msgs.msg import TransformStamped
+    m = TransformStamped()
+    m.header.stamp = sec_to_stamp(t)
+    m.header.frame_id = parent
+    m.child_frame_id = child
+    set_vec(m.transform.translation, p_P_C)
+    set_quat(m.transform.rotation, q_P_C)
+    return m
+
+
 def world_from_odom(m):
     """Odometry of `world_odom` -> (t, p_W, v_W, R_W_B, omega_B)."""
     R_W_B = quat_to_rot(quat(m.pose.pose.orientation))
