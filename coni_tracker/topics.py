@@ -29,7 +29,7 @@ SETPOINT = 'uav/cmd/rate_thrust'                       # geometry_msgs/TwistStam
 ATTITUDE_TARGET = 'uav/cmd/attitude'                   # QuaternionStamped R_A_Ad, frame uav
 MPC_PREDICTION = 'uav/mpc/prediction'                  # nav_msgs/Path in G, the MPC's plan
 MPC_MARKERS = 'uav/mpc/markers'     # visualization_msgs/MarkerArray in G: reference, UAV, UGV
-MPC_STATUS = 'uav/mpc/status'                          # diagnostic_msgs/DiagnosticArray per step
+MPC_TELEMETRY = 'uav/mpc/telemetry'                    # sensor_msgs/JointState per step
 MPC_CONFIG = 'uav/mpc/config'                          # std_msgs/String (YAML), latched
 SIM_UGV_ODOM = '/sim/ugv/odom'                         # nav_msgs/Odometry truth in world
 SIM_UAV_ODOM = 'sim/uav/odom'                          # nav_msgs/Odometry truth in world
@@ -56,6 +56,31 @@ def absolute(name: str, namespace: str = '/') -> str:
     return f'{namespace.rstrip("/")}/{name}'
 
 
+TELEMETRY_FIELDS = (
+    'mode', 'phase', 'compute_ms', 'prepare_ms', 'latency_ms', 'solve_ms', 'iterations',
+    'fallback', 'saturated', 'thrust', 'rates_p', 'rates_q', 'rates_r', 'u_G_x', 'u_G_y', 'u_G_z',
+    'd_G_x', 'd_G_y', 'd_G_z', 'eta', 'beta_comp', 'q_pos_x', 'q_pos_y', 'q_pos_z', 'r_x', 'r_y',
+    'r_z', 'tighten')
+"""The per-step MPC telemetry (MPC_TELEMETRY, a sensor_msgs/JointState used as a stamped vector
+of named scalars: `name` these fields, `position` their values, `velocity` and `effort` empty;
+NaN where a step has none, e.g. no solve while holding). Units: ms, m/s^2, rad/s; `fallback`,
+`saturated` 0/1; `mode` and `phase` are indices into MPC_MODES."""
+
+MPC_MODES = ('mpc', 'static_gravity', 'hold', 'idle', 'spool', 'approach', 'track')
+"""What a step flew (`mode`: the MPC on the full model, on the static-gravity model, a hold
+setpoint, or an engagement phase) and the engagement phase (`phase`)."""
+
+
+def telemetry_values(msg) -> dict:
+    """{field: value} of one MPC_TELEMETRY message, `mode` and `phase` as their names."""
+    values = dict(zip(msg.name, (float(v) for v in msg.position), strict=True))
+    for key in ('mode', 'phase'):
+        code = values.get(key)
+        values[key] = (MPC_MODES[int(code)] if code is not None and code == code
+                       and 0 <= code < len(MPC_MODES) else 'unknown')
+    return values
+
+
 def within(name: str, topic: str) -> str:
     """Relative `topic` (or frame id) under the sub-namespace `name` ('': `topic` itself): a
     fleet's UAV NAME has its simulator topics at NAME/uav/relative/odom, frame NAME/uav."""
@@ -70,11 +95,11 @@ UAV_FRAME = 'uav'            # A: the UAV body frame (FLU)
 
 
 __all__ = [
-    'ATTITUDE_TARGET', 'CLOCK', 'CONFIDENCE', 'DIAGNOSTICS', 'ESTIMATE_ACCEL',
-    'ESTIMATE_TWIST', 'MAVLINK_ARMED', 'MAVLINK_ENGAGED', 'MAVLINK_LANDED', 'MAVLINK_MODE',
-    'MAVLINK_NS', 'MAVLINK_ODOM', 'MAVLINK_TRUTH', 'MEASURED_ACCEL', 'MEASURED_IMU',
-    'MPC_CONFIG', 'MPC_MARKERS', 'MPC_PREDICTION', 'MPC_STATUS', 'PREVIEW_ACCEL', 'PREVIEW_TWIST',
-    'REFERENCE', 'RELATIVE_ODOM', 'SETPOINT', 'SIM_SCENARIO', 'SIM_UAV_ODOM',
-    'SIM_UGV_ACCEL', 'SIM_UGV_ODOM', 'TF', 'TF_STATIC', 'UAV_FRAME', 'UGV_FRAME', 'UGV_IMU',
-    'UGV_IMU_FRAME', 'WORLD_FRAME', 'absolute', 'within'
+    'ATTITUDE_TARGET', 'CLOCK', 'CONFIDENCE', 'DIAGNOSTICS', 'ESTIMATE_ACCEL', 'ESTIMATE_TWIST',
+    'MAVLINK_ARMED', 'MAVLINK_ENGAGED', 'MAVLINK_LANDED', 'MAVLINK_MODE', 'MAVLINK_NS',
+    'MAVLINK_ODOM', 'MAVLINK_TRUTH', 'MEASURED_ACCEL', 'MEASURED_IMU', 'MPC_CONFIG', 'MPC_MARKERS',
+    'MPC_MODES', 'MPC_PREDICTION', 'MPC_TELEMETRY', 'PREVIEW_ACCEL', 'PREVIEW_TWIST', 'REFERENCE',
+    'RELATIVE_ODOM', 'SETPOINT', 'SIM_SCENARIO', 'SIM_UAV_ODOM', 'SIM_UGV_ACCEL', 'SIM_UGV_ODOM',
+    'TELEMETRY_FIELDS', 'TF', 'TF_STATIC', 'UAV_FRAME', 'UGV_FRAME', 'UGV_IMU', 'UGV_IMU_FRAME',
+    'WORLD_FRAME', 'absolute', 'telemetry_values', 'within'
 ]

@@ -30,7 +30,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, JointState
 
 from coni_tracker.frames import GRAVITY
 from coni_tracker.nodes import conversions as cv
@@ -61,7 +61,7 @@ class Driver:
         big = QoSProfile(depth=1000)
         for topic, typ, qos in (
                 (interface.SETPOINT, TwistStamped, big),
-                (interface.MPC_STATUS, DiagnosticArray, big),
+                (interface.MPC_TELEMETRY, JointState, big),
                 (interface.DIAGNOSTICS, DiagnosticArray, big),
                 ('/rosout', Log, big),
                 (interface.MEASURED_IMU, Imu, interface.SENSOR_SUB_QOS),
@@ -166,7 +166,7 @@ def faulted_run():
         counters = {'pre_nonfinite': pre.pre.rejected_nonfinite, 'pre_time': pre.pre.rejected_time,
                     'rel_dropped': mpc.rel_in.dropped, 'ref_dropped': mpc.ref_dropped,
                     'ukf_dropped': ukf.meas_in.dropped, 'steps': mpc.steps}
-        first = list(driver.out[interface.MPC_STATUS])
+        first = list(driver.out[interface.MPC_TELEMETRY])
         # the source restarts its clock (a restarted simulator): 1.5 s from t = 0 again
         sp_from = len(driver.out[interface.SETPOINT])
         for k in range(151):
@@ -176,7 +176,7 @@ def faulted_run():
                 cv.stamp_ns(m.header.stamp) for m in driver.out[interface.SETPOINT][sp_from:]},
                 2.0)
         diag['restart'] = {n.get_name(): n.diagnostics() for n in nodes}
-        diag['restart_status'] = [m for m in driver.out[interface.MPC_STATUS][len(first):]
+        diag['restart_status'] = [m for m in driver.out[interface.MPC_TELEMETRY][len(first):]
                                   if cv.stamp_to_sec(m.header.stamp) <= 1.5 + 1e-9]
         diag['first_status'] = first
         names = {'coni_tracker: imu_preprocessor', 'coni_tracker: ukf', 'coni_tracker: mpc'}
@@ -190,7 +190,7 @@ def faulted_run():
 
 def modes_by_time(diag):
     """{t: mode} of the faulted run (before the clock restart)."""
-    return {round(cv.stamp_to_sec(m.header.stamp), 3): m.status[0].message
+    return {round(cv.stamp_to_sec(m.header.stamp), 3): interface.telemetry_values(m)['mode']
             for m in diag['first_status']}
 
 
@@ -300,7 +300,7 @@ def test_a_restarted_clock_restarts_the_nodes(faulted_run):
     """Stamps going back for good (a restarted simulator) restart each node's core object."""
     _, diag, _ = faulted_run
     tail = [m for m in diag['restart_status'] if cv.stamp_to_sec(m.header.stamp) >= 1.0]
-    assert len(tail) >= 40 and all(m.status[0].message == 'mpc' for m in tail)
+    assert len(tail) >= 40 and all(interface.telemetry_values(m)['mode'] == 'mpc' for m in tail)
     for node in ('imu_preprocessor', 'ukf', 'mpc'):
         assert diag['restart'][node][2]['time-base restarts'] >= 1, node
 

@@ -32,7 +32,7 @@ REQUIRED = {
     interface.PREVIEW_ACCEL: 'geometry_msgs/msg/AccelWithCovarianceStamped',
     interface.CONFIDENCE: 'std_msgs/msg/Float64', interface.RELATIVE_ODOM: 'nav_msgs/msg/Odometry',
     interface.SETPOINT: 'geometry_msgs/msg/TwistStamped',
-    interface.MPC_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
+    interface.MPC_TELEMETRY: 'sensor_msgs/msg/JointState',
     interface.MPC_CONFIG: 'std_msgs/msg/String', interface.SIM_UGV_ODOM: 'nav_msgs/msg/Odometry',
     interface.SIM_UAV_ODOM: 'nav_msgs/msg/Odometry',
     interface.SIM_UGV_ACCEL: 'geometry_msgs/msg/AccelStamped',
@@ -80,7 +80,7 @@ def test_bag_is_complete_and_readable_by_rosbags(demo):
         # reliable topics: exactly what was published
         assert in_bag[ABS(interface.CLOCK)] == in_bag[ABS(interface.SIM_UAV_ODOM)] == n_ctrl
         assert in_bag[ABS(interface.SIM_UGV_ODOM)] == in_bag[ABS(interface.SIM_UGV_ACCEL)] == n_ctrl
-        assert in_bag[ABS(interface.SETPOINT)] == in_bag[ABS(interface.MPC_STATUS)] >= n_ctrl - 1
+        assert in_bag[ABS(interface.SETPOINT)] == in_bag[ABS(interface.MPC_TELEMETRY)] >= n_ctrl - 1
         assert in_bag[ABS(interface.SIM_SCENARIO)] == in_bag[ABS(interface.MPC_CONFIG)] == 1
         # best-effort streams (SensorDataQoS): all of them unless the recorder was starved
         assert 0.99 * n_imu <= in_bag[ABS(interface.UGV_IMU)] <= n_imu

@@ -58,7 +58,7 @@ def test_the_bag_holds_each_stack_under_its_namespace(fleet):
     topics = {t for t, n in recorded['counts'].items() if n > 0}
     for name in ('lead', 'wing'):
         ns = f'/{name}'
-        for topic in (interface.SETPOINT, interface.RELATIVE_ODOM, interface.MPC_STATUS,
+        for topic in (interface.SETPOINT, interface.RELATIVE_ODOM, interface.MPC_TELEMETRY,
                       interface.SIM_UAV_ODOM, interface.ESTIMATE_ACCEL):
             assert interface.absolute(topic, ns) in topics, (name, topic)
     for shared in (interface.UGV_IMU, interface.CLOCK, interface.SIM_UGV_ODOM):

@@ -127,9 +127,9 @@ def test_the_garbage_is_dropped_and_counted(fuzzed):
 
 def test_tracking_on_the_full_model_again_after_the_attack(fuzzed):
     out, diag, _ = fuzzed
-    last = [m for m in out[interface.MPC_STATUS]
+    last = [m for m in out[interface.MPC_TELEMETRY]
             if cv.stamp_to_sec(m.header.stamp) > VALID_BEFORE + FUZZ + 0.5]
-    assert last and all(m.status[0].message == 'mpc' for m in last)
+    assert last and all(interface.telemetry_values(m)['mode'] == 'mpc' for m in last)
     # the setpoints as before the attack (the driver's UAV does not respond to them: they
     # follow its noise), from 1 s after it on
     sps = [cv.setpoint_from_msg(m) for m in out[interface.SETPOINT]]

@@ -25,7 +25,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -40,7 +40,7 @@ from sim_bridge.scenario import load_scenario
 ros_support.isolate()
 
 SCENARIO, DURATION = 'high_dynamic', 6.0
-TYPES = {'ugv': Odometry, 'uav': Odometry, 'ugv_accel': AccelStamped, 'status': DiagnosticArray,
+TYPES = {'ugv': Odometry, 'uav': Odometry, 'ugv_accel': AccelStamped, 'status': JointState,
          'scenario': String, 'config': String, 'preview_twist': TwistWithCovarianceStamped,
          'preview_accel': AccelWithCovarianceStamped, 'relative': Odometry,
          'reference': PoseStamped, 'diagnostics': DiagnosticArray}

@@ -15,7 +15,7 @@ from coni_tracker.tools.launcher import (
 )
 
 ros_support.isolate()
-EXPECTED_PUB = {'/uav7/uav/cmd/rate_thrust', '/uav7/uav/mpc/status', '/uav7/uav/mpc/config',
+EXPECTED_PUB = {'/uav7/uav/cmd/rate_thrust', '/uav7/uav/mpc/telemetry', '/uav7/uav/mpc/config',
                 '/diagnostics'}
 EXPECTED_SUB = {'/uav7/uav/relative/odom', '/uav7/uav/reference'}
 

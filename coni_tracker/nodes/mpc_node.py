@@ -4,8 +4,9 @@ Subscribes /uav/relative/odom (nav_msgs/Odometry in `ugv`), the platform preview
 /ugv/platform/preview/{twist,accel} + /ugv/platform/confidence and /uav/reference
 (geometry_msgs/PoseStamped in `ugv`; default: the `reference_*` parameters). Publishes the
 setpoint (geometry_msgs/TwistStamped, frame `uav`: twist.angular = FLU body rates [rad/s],
-twist.linear.z = collective mass-normalized thrust [m/s^2], x = y = 0), a per-step status
-(/uav/mpc/status) and the effective config (/uav/mpc/config, latched YAML).
+twist.linear.z = collective mass-normalized thrust [m/s^2], x = y = 0), the per-step
+telemetry (/uav/mpc/telemetry, sensor_msgs/JointState of `topics.TELEMETRY_FIELDS`) and the
+effective config (/uav/mpc/config, latched YAML).
 
 Control ticks are the multiples t_k = k dt of the node clock: under use_sim_time the period
 each /clock message falls in; on the system clock, each firing of the wall timer is the tick
@@ -40,7 +41,6 @@ from collections import Counter
 
 import numpy as np
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import (
     AccelWithCovarianceStamped,
     PoseStamped,
@@ -51,6 +51,7 @@ from geometry_msgs.msg import (
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, String
 from visualization_msgs.msg import MarkerArray
 
@@ -72,7 +73,7 @@ from coni_tracker.nodes.conversions import (
     stamp_ns,
     stamp_to_sec,
 )
-from coni_tracker.nodes.diagnostics import OK, WARN, StepStatus
+from coni_tracker.nodes.diagnostics import OK, WARN
 from coni_tracker.nodes.monitors import HalfPairs, InputMonitor
 from coni_tracker.nodes.params import ConfigParameters, StartupError, declare
 from coni_tracker.nodes.process import run
@@ -120,7 +121,8 @@ class MpcNode(DiagnosedNode):
                                         'longest wait for a tick\'s inputs in lockstep mode '
                                         '(wall time)', lo=0.01, hi=60.0, unit='s')
         self.publish_status = declare(self, 'publish_status', True,
-                                      'publish the per-step status on /uav/mpc/status')
+                                      'publish the per-step telemetry on '
+                                      '/uav/mpc/telemetry')
         self.prediction_period = declare(
             self, 'prediction_period', 0.1, 'period of the MPC\'s predicted path on '
             '/uav/mpc/prediction (nav_msgs/Path) and of the scene on /uav/mpc/markers '
@@ -170,14 +172,16 @@ class MpcNode(DiagnosedNode):
                              if self.publish_attitude else None)
         self._attitude_msg = QuaternionStamped()
         self._attitude_msg.header.frame_id = self.body_frame_id
-        self._step_status = StepStatus(self, 'mpc_step', self.frame_id)
+        self._telemetry = JointState(name=list(interface.TELEMETRY_FIELDS))
+        self._telemetry.header.frame_id = self.frame_id
+        self._telemetry_index = {k: i for i, k in enumerate(interface.TELEMETRY_FIELDS)}
         self.pub_prediction = self.create_publisher(Path, interface.MPC_PREDICTION,
                                                     interface.COMMAND_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, interface.MPC_MARKERS,
                                                  interface.COMMAND_QOS)
         self._relative = None                       # the newest accepted relative state
         self._next_prediction = -math.inf
-        self.pub_status = self.create_publisher(DiagnosticArray, interface.MPC_STATUS,
+        self.pub_status = self.create_publisher(JointState, interface.MPC_TELEMETRY,
                                                 interface.COMMAND_QOS)
         self.pub_config = self.create_publisher(String, interface.MPC_CONFIG,
                                                 interface.LATCHED_QOS)
@@ -499,22 +503,29 @@ class MpcNode(DiagnosedNode):
     def _publish_status(self, t: float, sp, wait_ms: float) -> None:
         rep = self.supervisor.report
         sol, wts = rep.solution, rep.weights
-        values = {'mode': rep.mode, 'phase': rep.phase, 'compute_ms': rep.compute_ms,
-                  'prepare_ms': rep.prepare_ms, 'latency_ms': wait_ms,
-                  'thrust': sp.thrust, 'saturated': rep.saturated, 'tighten': rep.tighten}
+        modes = interface.MPC_MODES
+        values = {'mode': modes.index(rep.mode), 'phase': modes.index(rep.phase),
+                  'compute_ms': rep.compute_ms, 'prepare_ms': rep.prepare_ms,
+                  'latency_ms': wait_ms, 'thrust': sp.thrust, 'saturated': rep.saturated,
+                  'tighten': rep.tighten}
         values.update(zip(_RATE_KEYS, sp.rates_A.tolist(), strict=True))
         values.update(zip(_U_KEYS, rep.u_G.tolist(), strict=True))
         values.update(zip(_D_KEYS, rep.d_G.tolist(), strict=True))
         if sol is not None:
             values.update({'solve_ms': sol.solve_ms, 'iterations': sol.iterations,
-                           'status': sol.status, 'fallback': sol.fallback})
+                           'fallback': sol.fallback})
         if wts is not None:
             values.update({'eta': wts.eta, 'beta_comp': wts.beta_comp})
             q_pos, r = np.asarray(wts.q_pos, dtype=float), np.asarray(wts.r, dtype=float)
             values.update(zip(_Q_POS_KEYS, q_pos.tolist(), strict=True))
             values.update(zip(_R_KEYS, r.tolist(), strict=True))
-        level = OK if rep.mode == 'mpc' else WARN
-        self.pub_status.publish(self._step_status.fill(sec_to_stamp(t), level, rep.mode, values))
+        msg, index = self._telemetry, self._telemetry_index
+        position = [math.nan] * len(index)
+        for key, value in values.items():
+            position[index[key]] = float(value)
+        msg.header.stamp = sec_to_stamp(t)
+        msg.position = position
+        self.pub_status.publish(msg)
 
     # -- diagnostics ----------------------------------------------------------------------
     def diagnostics(self):

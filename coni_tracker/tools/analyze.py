@@ -4,7 +4,7 @@
 
 The metrics are coni-tracker-eval's (`coni_tracker.metrics.tracking_metrics`), from the
 simulator's world-frame truth (/sim/ugv/odom, /sim/uav/odom, /sim/ugv/accel) and the MPC's
-per-step status (/uav/mpc/status) at each control step t_k; the scenario (/sim/scenario) gives
+per-step telemetry (/uav/mpc/telemetry) at each control step t_k; the scenario (/sim/scenario) gives
 the event times, the controller config (/uav/mpc/config) the reference and the tilt limit.
 Runs without ROS: the bag is read with `rosbags`. The last stdout line is the metrics JSON.
 
@@ -32,7 +32,7 @@ from coni_tracker.tools.reindex import needs_reindex, reindex
 from coni_tracker.topics import (
     DIAGNOSTICS,
     MPC_CONFIG,
-    MPC_STATUS,
+    MPC_TELEMETRY,
     PREVIEW_ACCEL,
     PREVIEW_TWIST,
     REFERENCE,
@@ -42,11 +42,12 @@ from coni_tracker.topics import (
     SIM_UGV_ACCEL,
     SIM_UGV_ODOM,
     absolute,
+    telemetry_values,
 )
 
 TOPICS = {
     'ugv': SIM_UGV_ODOM, 'uav': SIM_UAV_ODOM, 'ugv_accel': SIM_UGV_ACCEL,
-    'status': MPC_STATUS, 'scenario': SIM_SCENARIO, 'config': MPC_CONFIG,
+    'status': MPC_TELEMETRY, 'scenario': SIM_SCENARIO, 'config': MPC_CONFIG,
     'preview_twist': PREVIEW_TWIST, 'preview_accel': PREVIEW_ACCEL,
     'relative': RELATIVE_ODOM, 'reference': REFERENCE,
     'diagnostics': DIAGNOSTICS,
@@ -75,8 +76,6 @@ def read_bag(path, topics=None, log_times: bool = False, namespace: str = '') ->
     return out
 
 
-def _status_values(msg) -> dict:
-    return {kv.key: kv.value for kv in msg.status[0].values}
 
 
 def _f(values: dict, key: str) -> float:
@@ -88,7 +87,7 @@ def _f(values: dict, key: str) -> float:
 
 
 def _b(values: dict, key: str) -> bool:
-    return values.get(key) == 'True'
+    return values.get(key) == 1.0
 
 
 def _by_step(msgs, dt: float, origin: float = 0.0) -> dict[int, object]:
@@ -152,7 +151,7 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
         _, p_W_A, v_W_A, R_W_A, _ = cv.world_from_odom(uav[k])
         p_G_A, v_G_A, R_G_A = relative_from_world(p_W_G, v_W_G, R_W_G, omega_G, p_W_A, v_W_A,
                                                   R_W_A)
-        s = _status_values(status[k])
+        s = telemetry_values(status[k])
         z_A = R_G_A[:, 2]
         rec['t'].append(t)
         rec['p_G_A'].append(p_G_A)
@@ -176,7 +175,7 @@ def analyze(msgs: dict[str, list]) -> tuple[dict, dict, dict]:
         rec['iterations'].append(0 if np.isnan(it) else int(it))
         rec['fallback'].append(_b(s, 'fallback'))
         rec['saturated'].append(_b(s, 'saturated'))
-        rec['mode'].append(status[k].status[0].message)
+        rec['mode'].append(s['mode'])
         rec['tilt'].append(float(np.arctan2(np.hypot(z_A[0], z_A[1]), z_A[2])))
         rec['omega_G'].append(omega_G)
         a = acc.get(k)

@@ -73,7 +73,7 @@ ESTIMATION_TOPICS = (interface.MEASURED_IMU, interface.MEASURED_ACCEL, interface
 process subscribes (the recorder with --record all)."""
 VIEW_TOPICS = (interface.MPC_PREDICTION,)
 """Live views, built only while subscribed: recorded with --record all."""
-FLIGHT_TOPICS = (interface.SETPOINT, interface.MPC_STATUS, interface.MPC_CONFIG)
+FLIGHT_TOPICS = (interface.SETPOINT, interface.MPC_TELEMETRY, interface.MPC_CONFIG)
 """Outputs of the onboard nodes the recorder must have subscribed before the simulator starts
 (with the estimation topics under --record all)."""
 
