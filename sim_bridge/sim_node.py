@@ -173,10 +173,14 @@ class SimNode(DiagnosedNode):
         self._end_wall: float | None = None
         self._period_wall: list[float] = []
 
-        self.pub_imu = self.create_publisher(Imu, interface.UGV_IMU, interface.SENSOR_PUB_QOS)
+        self.pub_imu = self.create_publisher(Imu, interface.UGV_IMU,
+                                             interface.own(interface.SENSOR_PUB_QOS),
+                                             qos_overriding_options=interface.OVERRIDABLE)
         within = interface.within
         self.pub_rel = {n: self.create_publisher(Odometry, within(n, interface.RELATIVE_ODOM),
-                                                 interface.SENSOR_PUB_QOS) for n in names}
+                                                 interface.own(interface.SENSOR_PUB_QOS),
+                                                 qos_overriding_options=interface.OVERRIDABLE)
+                        for n in names}
         self.pub_ugv = self.create_publisher(Odometry, interface.SIM_UGV_ODOM,
                                              interface.COMMAND_QOS)
         self.pub_uav = {n: self.create_publisher(Odometry, within(n, interface.SIM_UAV_ODOM),

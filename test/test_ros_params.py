@@ -130,3 +130,36 @@ def test_bad_value_on_the_command_line_exits_2_without_traceback():
     assert proc.returncode == 2
     assert 'controller.mpc.horizon' in proc.stderr
     assert 'Traceback' not in proc.stderr
+
+
+def test_the_qos_of_the_endpoints_a_deployment_meets_can_be_overridden(ctx):
+    """REP-2003 by default (sensor subscriptions best effort, setpoints reliable), and
+    rclpy's qos_overrides parameters where another program's QoS must be met."""
+    from rclpy.qos import ReliabilityPolicy
+
+    from coni_tracker.nodes import interface
+
+    def build(cls, ns, **overrides):       # its own namespace: other tests' nodes stay apart
+        return cls(context=ctx, namespace=ns, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()])
+
+    def qos(node, topic, kind):
+        info = getattr(node, f'get_{kind}s_info_by_topic')(topic)
+        return [i.qos_profile.reliability for i in info
+                if i.node_namespace == node.get_namespace()]
+
+    pre = build(ImuPreprocessorNode, '/qos_a')
+    assert qos(pre, '/ugv/imu', 'subscription') == [ReliabilityPolicy.BEST_EFFORT]
+    pre.destroy_node()
+    pre = build(ImuPreprocessorNode, '/qos_b',
+                **{'qos_overrides./ugv/imu.subscription.reliability': 'reliable'})
+    assert qos(pre, '/ugv/imu', 'subscription') == [ReliabilityPolicy.RELIABLE]
+    pre.destroy_node()
+    assert interface.SENSOR_SUB_QOS.reliability == ReliabilityPolicy.BEST_EFFORT   # unshared
+    mpc = build(MpcNode, '/qos_c', **{
+        'qos_overrides./qos_c/uav/cmd/rate_thrust.publisher.reliability': 'best_effort'})
+    assert qos(mpc, '/qos_c/uav/cmd/rate_thrust', 'publisher') == [
+        ReliabilityPolicy.BEST_EFFORT]
+    assert qos(mpc, '/qos_c/uav/relative/odom', 'subscription') == [
+        ReliabilityPolicy.BEST_EFFORT]
+    mpc.destroy_node()

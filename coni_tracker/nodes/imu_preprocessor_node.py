@@ -50,7 +50,8 @@ class ImuPreprocessorNode(DiagnosedNode):
         self.pub_accel = self.create_linked_publisher(AccelStamped, interface.MEASURED_ACCEL,
                                                       interface.SENSOR_PUB_QOS)
         self.create_decoded_subscription(Imu, interface.UGV_IMU, self._on_imu,
-                                         interface.SENSOR_SUB_QOS)
+                                         interface.own(interface.SENSOR_SUB_QOS),
+                                         qos_overriding_options=interface.OVERRIDABLE)
 
     def _reconfigure(self, cfg, quiet: bool = False) -> None:
         if not quiet:

@@ -2,6 +2,8 @@
 (docs/ros_interface.md)."""
 from __future__ import annotations
 
+import copy
+
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -9,6 +11,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from coni_tracker.topics import *  # noqa: F403  (the names and frames, re-exported)
 
@@ -31,6 +34,21 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST)
 """Configuration published once (scenario, controller config): late joiners still get it."""
+
+OVERRIDABLE = QoSOverridingOptions.with_default_policies()
+"""The QoS of the endpoints a deployment meets other software on (the UGV IMU and relative-state
+subscriptions, the setpoint publisher and subscription, the simulator's sensor publishers): set
+by the read-only parameters `qos_overrides.<topic>.<publisher|subscription>.<reliability|
+durability|history|depth>` (rclpy's QoS overriding), e.g. in a params file
+`qos_overrides./ugv/imu.subscription.reliability: reliable`. Pass such an endpoint its own
+profile (`own`)."""
+
+
+def own(profile: QoSProfile) -> QoSProfile:
+    """A copy of `profile` for an endpoint created with OVERRIDABLE: rclpy writes the overridden
+    policies into the profile it is given, and a shared one would carry them to every other
+    endpoint of the process."""
+    return copy.copy(profile)
 
 CLOCK_PUB_QOS = COMMAND_QOS
 """/clock from the simulator: RELIABLE so reliable and best-effort subscribers both match."""

@@ -99,8 +99,9 @@ class MavlinkBridgeNode(DiagnosedNode, LifecycleNode):
         self.pub_truth = self.create_publisher(Odometry, interface.MAVLINK_TRUTH,
                                                interface.SENSOR_PUB_QOS)
         self._truth_count = 0
-        self.sub = self.create_decoded_subscription(TwistStamped, interface.SETPOINT,
-                                                    self._on_setpoint, interface.COMMAND_QOS)
+        self.sub = self.create_decoded_subscription(
+            TwistStamped, interface.SETPOINT, self._on_setpoint,
+            interface.own(interface.COMMAND_QOS), qos_overriding_options=interface.OVERRIDABLE)
         self._attitude: tuple[int, object] | None = None    # (stamp ns, quaternion) latest
         self.attitude_unpaired = 0
         self.not_active = 0                 # setpoints received while not active

@@ -166,7 +166,8 @@ class MpcNode(DiagnosedNode):
         self._phase = self.supervisor.phase
 
         self.pub_setpoint = self.create_publisher(TwistStamped, interface.SETPOINT,
-                                                  interface.COMMAND_QOS)
+                                                  interface.own(interface.COMMAND_QOS),
+                                                  qos_overriding_options=interface.OVERRIDABLE)
         self.pub_attitude = (self.create_publisher(QuaternionStamped, interface.ATTITUDE_TARGET,
                                                    interface.COMMAND_QOS)
                              if self.publish_attitude else None)
@@ -186,7 +187,8 @@ class MpcNode(DiagnosedNode):
         self.pub_config = self.create_publisher(String, interface.MPC_CONFIG,
                                                 interface.LATCHED_QOS)
         self.create_decoded_subscription(Odometry, interface.RELATIVE_ODOM, self._on_relative,
-                                         interface.SENSOR_SUB_QOS)
+                                         interface.own(interface.SENSOR_SUB_QOS),
+                                         qos_overriding_options=interface.OVERRIDABLE)
         if not self.link_in('preview', self._on_estimate):
             self.create_decoded_subscription(TwistWithCovarianceStamped, interface.PREVIEW_TWIST,
                                              self._on_preview_twist, interface.SENSOR_SUB_QOS)
