@@ -83,6 +83,9 @@ def test_package_xml_is_a_valid_ament_python_manifest():
     imported = _imported_modules(['coni_tracker', 'sim_bridge', 'launch'])
     assert imported & ROS_PACKAGES <= deps, sorted(imported & ROS_PACKAGES - deps)
     assert 'rclpy' in deps and 'launch_ros' in deps
+    # ... and every one the tests import is an exec_depend or a test_depend
+    tested = _imported_modules(['test']) & ROS_PACKAGES
+    assert tested <= deps | {d.name for d in pkg.test_depends}, sorted(tested - deps)
 
 
 ROS_PACKAGES = {'ament_index_python', 'builtin_interfaces', 'diagnostic_msgs', 'geometry_msgs',
