@@ -81,8 +81,8 @@ def _stop(proc: subprocess.Popen) -> str:
 
 def test_in_a_namespace_under_the_real_cli(workspace):
     """sim.launch.py namespace:=uav1 in real time: the onboard nodes under /uav1, a reliable
-    `ros2 topic echo` gets the UGV IMU, the predicted path has one pose per horizon step, TF
-    has world -> ugv and the static ugv -> ugv_imu."""
+    `ros2 topic echo` gets the UGV IMU, the setpoints come at >= 90 Hz, the predicted path has
+    one pose per horizon step, TF has world -> ugv and the static ugv -> ugv_imu."""
     import ros_support
     import yaml
 
@@ -108,6 +108,8 @@ def test_in_a_namespace_under_the_real_cli(workspace):
                     't = time.monotonic()\nwhile not got and time.monotonic() - t < 10: '
                     'rclpy.spin_once(n, timeout_sec=0.1)\nprint(\'PATH\', '
                     'got[0].header.frame_id, len(got[0].poses)) if got else None"', workspace)
+        hz = _run('timeout -s INT 12 ros2 topic hz --window 300 /uav1/uav/cmd/rate_thrust',
+                  workspace)
         tf = _run('ros2 topic echo --once --timeout 10 /tf tf2_msgs/msg/TFMessage', workspace)
         imu = _run('ros2 topic echo --once --qos-reliability reliable --timeout 10 '
                    '/ugv/imu sensor_msgs/msg/Imu --field header.frame_id', workspace)
@@ -119,6 +121,8 @@ def test_in_a_namespace_under_the_real_cli(workspace):
     assert "frame_id: world" in tf and "child_frame_id: ugv" in tf, tf      # where tf2_msgs is
     assert "child_frame_id: ugv_imu" in tf_static, tf_static
     assert f'PATH ugv {ControllerConfig().mpc.horizon}' in path, path
+    rates = [float(ln.split(':')[1]) for ln in hz.splitlines() if 'average rate' in ln]
+    assert rates and rates[-1] >= 90.0, hz          # the setpoints in real time, 100 Hz
 
 
 def test_the_bridge_answers_ros2_lifecycle(workspace):
