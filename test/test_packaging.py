@@ -120,23 +120,41 @@ def _stub_launch_modules(monkeypatch, share: Path):
     module('launch', LaunchDescription=list)
     module('launch.actions', DeclareLaunchArgument=lambda name, **kw: ('arg', name, kw),
            IncludeLaunchDescription=lambda source, launch_arguments=():
-           ('include', source, dict(launch_arguments)))
+           ('include', source, dict(launch_arguments)),
+           OpaqueFunction=lambda function, args=(): ('opaque', function, list(args)),
+           GroupAction=lambda actions: ('group', list(actions)))
     module('launch.conditions', IfCondition=lambda v: ('if', v),
            UnlessCondition=lambda v: ('unless', v))
     module('launch.launch_description_sources', PythonLaunchDescriptionSource=str)
-    module('launch.substitutions', LaunchConfiguration=lambda name: ('config', name))
+    module('launch.substitutions', LaunchConfiguration=_Config)
     module('launch_ros')
     module('launch_ros.actions', Node=lambda **kw: ('node', kw))
     module('ament_index_python')
     module('ament_index_python.packages', get_package_share_directory=lambda pkg: str(share))
 
 
+class _Config(tuple):
+    """The stand-in of launch's LaunchConfiguration: ('config', name); `perform(values)` is its
+    value where the launch context is the {name: value} mapping."""
+
+    def __new__(cls, name):
+        return super().__new__(cls, ('config', name))
+
+    def perform(self, values):
+        return values[self[1]]
+
+
 def _launched(path: str, arguments: dict) -> list[dict]:
     """The nodes launch file `path` starts with `arguments` (the others at their defaults),
-    includes followed, conditions applied, substitutions resolved to strings."""
+    includes followed, opaque functions run, conditions applied, substitutions resolved to
+    strings."""
     entities = runpy.run_path(path)['generate_launch_description']()
     values = {e[1]: e[2]['default_value'] for e in entities if e[0] == 'arg'}
     values.update(arguments)
+    expanded = []
+    for e in entities:
+        expanded += e[1](values, *e[2]) if e[0] == 'opaque' else [e]
+    entities = [g for e in expanded for g in (e[1] if e[0] == 'group' else [e])]
 
     def resolve(v):
         if isinstance(v, tuple) and v[0] == 'config':
@@ -322,3 +340,27 @@ assert not bad, bad
     proc = subprocess.run([sys.executable, '-c', code], cwd=ROOT, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+@pytest.mark.parametrize('composed', ['true', 'false'])
+def test_sim_launch_gives_each_uav_of_a_fleet_its_stack(monkeypatch, composed):
+    """scenario:=two_uavs: one onboard stack per UAV under namespace/NAME, each told its own
+    reference and body frame after the mode's settings."""
+    from sim_bridge.scenario import load_scenario
+    _stub_launch_modules(monkeypatch, ROOT)
+    nodes = _launched(str(ROOT / 'launch' / 'sim.launch.py'),
+                      {'composed': composed, 'namespace': 'uav3', 'scenario': 'two_uavs'})
+    onboard = [kw for kw in nodes if kw['executable'] != 'sim_node']
+    per_stack = 1 if composed == 'true' else 3
+    assert len(onboard) == 2 * per_stack
+    for uav in load_scenario('two_uavs').uavs:
+        stack = [kw for kw in onboard if kw['namespace'] == f'uav3/{uav.name}']
+        assert len(stack) == per_stack, uav.name
+        settings = yaml.safe_load(Path(stack[0]['parameters'][1]).read_text())
+        assert settings['/**/mpc']['ros__parameters']['lockstep'] is True   # the mode's
+        mpc = settings[f'/uav3/{uav.name}/mpc']['ros__parameters']
+        assert mpc['reference_position'] == list(uav.reference.position)
+        assert mpc['reference_yaw'] == uav.reference.yaw
+        assert mpc['body_frame_id'] == f'{uav.name}/uav'
+    sim, = [kw for kw in nodes if kw['executable'] == 'sim_node']
+    assert sim['namespace'] == 'uav3' and sim['parameters'][2] == {'scenario': 'two_uavs'}

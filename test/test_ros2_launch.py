@@ -143,3 +143,30 @@ def test_the_bridge_answers_ros2_lifecycle(workspace):
     assert 'Transitioning successful' in configure and 'Transitioning successful' in activate
     assert after.startswith('active'), after + log
     assert 'MAVLink bridge on udpin' in log and 'Traceback' not in log, log
+
+
+def test_sim_launch_flies_a_fleet_with_a_stack_per_uav(workspace):
+    import ros_support
+    import yaml
+
+    from coni_tracker.params import to_dict
+    from sim_bridge.scenario import load_scenario
+    ros_support.isolate()
+    scenario = workspace / 'two_short.yaml'
+    scenario.write_text(yaml.safe_dump(to_dict(load_scenario('two_uavs', {'duration': 4.0}))))
+    launch = _bash('source install/local_setup.bash && exec ros2 launch coni_tracker '
+                   f'sim.launch.py scenario:={scenario}', workspace)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(launch.stdout), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 240.0
+    while time.monotonic() < deadline and not any(
+            'simulation finished' in ln or 'process has died' in ln for ln in lines):
+        time.sleep(0.2)
+    log = _stop(launch) if launch.poll() is None else ''
+    reader.join(timeout=10)
+    log = ''.join(lines) + log
+    finished = [ln for ln in lines if 'simulation finished' in ln]
+    assert finished and '800 setpoints, 0 rejected, 0 lockstep timeouts' in finished[0], log
+    assert log.count('process started') == 3, log          # two onboard processes, the sim
+    assert 'Traceback' not in log and 'FATAL' not in log, log

@@ -66,3 +66,43 @@ def test_the_bag_holds_each_stack_under_its_namespace(fleet):
     assert interface.absolute(interface.SETPOINT) not in topics      # no stack without one
     assert (recorded['counts']['/lead/uav/cmd/rate_thrust']
             == recorded['counts']['/wing/uav/cmd/rate_thrust'])
+
+
+def test_coni_tracker_launch_starts_a_stack_per_uav(tmp_path):
+    """`coni-tracker-launch sim --scenario` of two UAVs (what sim.launch.py starts): both stacks
+    answer every lockstep period, each with its own reference."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import yaml
+    from test_ros_namespace import _parameter
+
+    from coni_tracker.params import to_dict
+    scenario = tmp_path / 'two_short.yaml'
+    scenario.write_text(yaml.safe_dump(to_dict(load_scenario('two_uavs', {'duration': 4.0}))))
+    proc = subprocess.Popen([sys.executable, '-m', 'coni_tracker.tools.launcher', 'sim',
+                             '--scenario', str(scenario)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
+    try:
+        with ros_support.ros_context() as ctx:
+            import rclpy
+            node = rclpy.create_node('probe', context=ctx)
+            refs = {name: _parameter(node, ctx, f'/{name}/mpc', 'reference_position',
+                                     'double_array_value') for name in ('lead', 'wing')}
+            node.destroy_node()
+        deadline = time.monotonic() + 180.0
+        while time.monotonic() < deadline and not any('simulation finished' in ln
+                                                      for ln in lines):
+            assert proc.poll() is None, ''.join(lines)
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=60)
+    finished = [ln for ln in lines if 'simulation finished' in ln]
+    assert finished and '800 setpoints, 0 rejected, 0 lockstep timeouts' in finished[0], lines
+    for uav in load_scenario('two_uavs').uavs:
+        assert list(refs[uav.name]) == list(uav.reference.position)

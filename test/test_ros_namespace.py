@@ -64,8 +64,9 @@ def test_the_onboard_stack_in_a_namespace_keeps_the_shared_topics_global(tmp_pat
     assert lockstep is True      # the launch settings' /**/mpc section reached /uav7/mpc
 
 
-def _parameter(node, ctx, fqn: str, name: str):
-    """The value of parameter `name` of node `fqn`, through its get_parameters service."""
+def _parameter(node, ctx, fqn: str, name: str, field: str = 'bool_value'):
+    """The value (ParameterValue `field`) of parameter `name` of node `fqn`, through its
+    get_parameters service."""
     from rcl_interfaces.srv import GetParameters
     from rclpy.executors import SingleThreadedExecutor
     client = node.create_client(GetParameters, f'{fqn}/get_parameters')
@@ -75,5 +76,4 @@ def _parameter(node, ctx, fqn: str, name: str):
     executor.add_node(node)
     executor.spin_until_future_complete(future, timeout_sec=30.0)
     executor.remove_node(node)
-    value = future.result().values[0]
-    return value.bool_value
+    return getattr(future.result().values[0], field)

@@ -23,6 +23,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -204,6 +205,47 @@ class ProcessGroup:
         return '\n'.join(p.log.read_text(errors='replace').splitlines()[-lines:])
 
 
+def uav_stacks(scenario: str, settings: Path, namespace: str = '') -> list[tuple[str, Path]]:
+    """The onboard stacks a simulated `scenario` (name or YAML path) needs, as [(namespace,
+    settings file)]: one UAV, one stack in `namespace` with `settings`; several (`uavs:`), one
+    per UAV NAME in namespace/NAME, each with `settings` plus its mpc's reference_position,
+    reference_yaw and body_frame_id (the simulator's frame NAME/uav), written to a file of its
+    own in a temporary directory. sim.launch.py and `coni-tracker-launch sim` both use it."""
+    import yaml
+
+    from coni_tracker.topics import UAV_FRAME, within
+    from sim_bridge.scenario import load_scenario
+    fleet = load_scenario(scenario).uavs
+    if not fleet:
+        return [(namespace, settings)]
+    base = yaml.safe_load(Path(settings).read_text()) or {}
+    folder = Path(tempfile.mkdtemp(prefix='coni_tracker_uavs_'))
+    stacks = []
+    for uav in fleet:
+        ns = f'{namespace.strip("/")}/{uav.name}'.strip('/')
+        data = {**base, f'/{ns}/mpc': {'ros__parameters': {
+            'reference_position': [float(v) for v in uav.reference.position],
+            'reference_yaw': float(uav.reference.yaw),
+            'body_frame_id': within(uav.name, UAV_FRAME)}}}
+        path = folder / f'{uav.name}.yaml'
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        stacks.append((ns, path))
+    return stacks
+
+
+def _scenario_in(params: Path) -> str:
+    """The simulator's `scenario` in a params file (its sim section), else its default."""
+    import yaml
+
+    from sim_bridge.sim_config import SimNodeConfig
+    for key, section in (yaml.safe_load(params.read_text()) or {}).items():
+        if key.rsplit('/', 1)[-1] == 'sim' and isinstance(section, dict):
+            value = (section.get('ros__parameters') or {}).get('scenario')
+            if value:
+                return str(value)
+    return SimNodeConfig().scenario
+
+
 def settings_file(which: str, mode: str = 'lockstep') -> Path:
     """The deployment's settings the launch file `which` applies after the params file."""
     return config_dir() / 'launch' / (f'sim_{mode}.yaml' if which == 'sim' else f'{which}.yaml')
@@ -245,15 +287,26 @@ def main(argv=None) -> int:
         return 2
     group = ProcessGroup()
     # the deployment's settings come last: entries of a later file win
-    base = ['--params-file', str(params), '--params-file', str(settings_file(args.which,
-                                                                              args.mode))]
+    settings = settings_file(args.which, args.mode)
+    base = ['--params-file', str(params), '--params-file', str(settings)]
+    stacks = [('', settings)]
+    if args.which == 'sim':
+        from coni_tracker.params import ConfigError
+        try:
+            stacks = uav_stacks(args.scenario or _scenario_in(params), settings)
+        except ConfigError as exc:
+            print(f'coni-tracker-launch: error: scenario: {exc}', file=sys.stderr)
+            return 2
     stop = {'requested': False}
 
     def on_term(signum, frame):
         stop['requested'] = True
     signal.signal(signal.SIGTERM, on_term)
     try:
-        start_onboard(group, base, args.separate, rt_priority=args.rt_priority)
+        for namespace, uav_settings in stacks:
+            start_onboard(group, ['--params-file', str(params), '--params-file',
+                                  str(uav_settings)], args.separate,
+                          rt_priority=args.rt_priority, namespace=namespace)
         if args.which == 'sim':
             group.start('sim', base + (['-p', f'scenario:={args.scenario}'] if args.scenario
                                        else []))
