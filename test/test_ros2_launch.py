@@ -39,12 +39,13 @@ def workspace(tmp_path_factory):
     return ws
 
 
-@pytest.mark.parametrize('composed', ['true', 'false'])
-def test_sim_launch_flies_a_shipped_scenario_to_its_end(workspace, composed):
+def _fly_to_end(arguments: str, workspace: Path) -> tuple[str, int]:
+    """`ros2 launch coni_tracker sim.launch.py ARGUMENTS` until the simulation finishes (or a
+    process dies), then Ctrl-C: (its output, its exit code)."""
     import ros_support
     ros_support.isolate()
     launch = _bash('source install/local_setup.bash && exec ros2 launch coni_tracker '
-                   f'sim.launch.py scenario:=low_dynamic composed:={composed}', workspace)
+                   f'sim.launch.py {arguments}', workspace)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(launch.stdout), daemon=True)
     reader.start()
@@ -56,14 +57,22 @@ def test_sim_launch_flies_a_shipped_scenario_to_its_end(workspace, composed):
     os.killpg(launch.pid, signal.SIGINT)             # what Ctrl-C sends
     launch.wait(timeout=60)
     reader.join(timeout=10)
-    log = ''.join(lines)
-    finished = [ln for ln in lines if 'simulation finished' in ln]
-    assert finished and '2000 setpoints, 0 rejected, 0 lockstep timeouts' in finished[0], log
+    return ''.join(lines), launch.returncode
+
+
+def _finished(log: str) -> str:
+    return next((ln for ln in log.splitlines() if 'simulation finished' in ln), '')
+
+
+@pytest.mark.parametrize('composed', ['true', 'false'])
+def test_sim_launch_flies_a_shipped_scenario_to_its_end(workspace, composed):
+    log, code = _fly_to_end(f'scenario:=low_dynamic composed:={composed}', workspace)
+    assert '2000 setpoints, 0 rejected, 0 lockstep timeouts' in _finished(log), log
     started = log.count('process started')
     assert started == (2 if composed == 'true' else 4), log
     assert log.count('process has finished cleanly') == started, log
     assert 'Traceback' not in log and 'FATAL' not in log, log
-    assert launch.returncode == 0, log
+    assert code == 0, log
 
 
 def _run(cmd: str, cwd: Path, timeout: float = 60.0) -> str:
@@ -146,27 +155,14 @@ def test_the_bridge_answers_ros2_lifecycle(workspace):
 
 
 def test_sim_launch_flies_a_fleet_with_a_stack_per_uav(workspace):
-    import ros_support
     import yaml
 
     from coni_tracker.params import to_dict
     from sim_bridge.scenario import load_scenario
-    ros_support.isolate()
     scenario = workspace / 'two_short.yaml'
     scenario.write_text(yaml.safe_dump(to_dict(load_scenario('two_uavs', {'duration': 4.0}))))
-    launch = _bash('source install/local_setup.bash && exec ros2 launch coni_tracker '
-                   f'sim.launch.py scenario:={scenario}', workspace)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(launch.stdout), daemon=True)
-    reader.start()
-    deadline = time.monotonic() + 240.0
-    while time.monotonic() < deadline and not any(
-            'simulation finished' in ln or 'process has died' in ln for ln in lines):
-        time.sleep(0.2)
-    log = _stop(launch) if launch.poll() is None else ''
-    reader.join(timeout=10)
-    log = ''.join(lines) + log
-    finished = [ln for ln in lines if 'simulation finished' in ln]
-    assert finished and '800 setpoints, 0 rejected, 0 lockstep timeouts' in finished[0], log
+    log, code = _fly_to_end(f'scenario:={scenario}', workspace)
+    assert '800 setpoints, 0 rejected, 0 lockstep timeouts' in _finished(log), log
     assert log.count('process started') == 3, log          # two onboard processes, the sim
     assert 'Traceback' not in log and 'FATAL' not in log, log
+    assert code == 0, log
