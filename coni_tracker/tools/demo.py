@@ -49,7 +49,13 @@ import yaml
 
 from coni_tracker.nodes import interface
 from coni_tracker.params import ConfigError
-from coni_tracker.tools.launcher import COMPOSED, ONBOARD, ProcessGroup, start_onboard
+from coni_tracker.tools.launcher import (
+    COMPOSED,
+    ONBOARD,
+    ProcessGroup,
+    start_onboard,
+    uav_mpc_parameters,
+)
 
 if TYPE_CHECKING:
     from sim_bridge.scenario import Scenario
@@ -161,13 +167,10 @@ def demo_params(scenario_arg: str, scenario, args) -> dict:
             'wait_for_subscribers': 2, 'exit_at_end': True, 'start_delay': 1.0}},
     }
     for uav in scenario.fleet:            # each UAV's stack: its reference, its body frame
-        ref = {'reference_position': [float(v) for v in uav.reference.position],
-               'reference_yaw': float(uav.reference.yaw)}
         if uav.name:
-            params[f'/{uav.name}/mpc'] = {'ros__parameters': {
-                **ref, 'body_frame_id': interface.within(uav.name, interface.UAV_FRAME)}}
+            params[f'/{uav.name}/mpc'] = {'ros__parameters': uav_mpc_parameters(uav)}
         else:
-            params['/**/mpc']['ros__parameters'].update(ref)
+            params['/**/mpc']['ros__parameters'].update(uav_mpc_parameters(uav))
     if args.mavlink or args.uav_link == 'mavlink':
         params['/**/mpc']['ros__parameters'].update(
             engagement='autopilot', body_rates_topic=interface.MAVLINK_ODOM,

@@ -205,6 +205,17 @@ class ProcessGroup:
         return '\n'.join(p.log.read_text(errors='replace').splitlines()[-lines:])
 
 
+def uav_mpc_parameters(uav) -> dict:
+    """The mpc parameters of a scenario's UAV (a `UavEntry`): its reference and, in a fleet,
+    its body frame (the simulator's NAME/uav)."""
+    from coni_tracker.topics import UAV_FRAME, within
+    out = {'reference_position': [float(v) for v in uav.reference.position],
+           'reference_yaw': float(uav.reference.yaw)}
+    if uav.name:
+        out['body_frame_id'] = within(uav.name, UAV_FRAME)
+    return out
+
+
 def uav_stacks(scenario: str, settings: Path, namespace: str = '') -> list[tuple[str, Path]]:
     """The onboard stacks a simulated `scenario` (name or YAML path) needs, as [(namespace,
     settings file)]: one UAV, one stack in `namespace` with `settings`; several (`uavs:`), one
@@ -213,7 +224,6 @@ def uav_stacks(scenario: str, settings: Path, namespace: str = '') -> list[tuple
     own in a temporary directory. sim.launch.py and `coni-tracker-launch sim` both use it."""
     import yaml
 
-    from coni_tracker.topics import UAV_FRAME, within
     from sim_bridge.scenario import load_scenario
     fleet = load_scenario(scenario).uavs
     if not fleet:
@@ -223,10 +233,7 @@ def uav_stacks(scenario: str, settings: Path, namespace: str = '') -> list[tuple
     stacks = []
     for uav in fleet:
         ns = f'{namespace.strip("/")}/{uav.name}'.strip('/')
-        data = {**base, f'/{ns}/mpc': {'ros__parameters': {
-            'reference_position': [float(v) for v in uav.reference.position],
-            'reference_yaw': float(uav.reference.yaw),
-            'body_frame_id': within(uav.name, UAV_FRAME)}}}
+        data = {**base, f'/{ns}/mpc': {'ros__parameters': uav_mpc_parameters(uav)}}
         path = folder / f'{uav.name}.yaml'
         path.write_text(yaml.safe_dump(data, sort_keys=False))
         stacks.append((ns, path))
