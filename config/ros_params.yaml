@@ -44,7 +44,7 @@
     reference_yaw: 0.0                    # [rad]
     input_wait: 0.004                     # [s] longest wait for a tick's inputs
     lockstep_timeout: 1.0                 # [s] the wait when lockstep is true
-    publish_status: true
+    publish_telemetry: true
     controller:
       mpc:
         dt: 0.01                          # control period [s]

@@ -150,7 +150,7 @@ def faulted_run():
             executor.add_node(node)
         links = (driver.imu, driver.rel, driver.clock, pre.pub_imu, pre.pub_accel,
                  ukf.pub_prev_twist, ukf.pub_prev_accel, ukf.pub_conf, mpc.pub_setpoint,
-                 mpc.pub_status)
+                 mpc.pub_telemetry)
         wanted = (1, 1, 3, 2, 2, 2, 2, 1, 1, 1)      # the driver also listens to the outputs
         assert ros_support.spin_until(executor, lambda: all(
             p.get_subscription_count() >= n for p, n in zip(links, wanted, strict=True)), 20.0)

@@ -29,7 +29,7 @@ and takes off or takes over through `coni_tracker.engagement.FlightSupervisor`: 
 before, spool-up on the ground, approach, track.
 
 One node, one module: its interface (declared in `__init__`), the tick's state machine
-(the grid, waiting for a tick's inputs, restarts on a new time base) and its status and
+(the grid, waiting for a tick's inputs, restarts on a new time base) and its telemetry and
 diagnostics share the same state and read best together; the controller itself is the core's.
 """
 from __future__ import annotations
@@ -85,7 +85,7 @@ _EPS = 1e-6
 _RATE_KEYS, _U_KEYS, _D_KEYS = ('rates_p', 'rates_q', 'rates_r'), ('u_G_x', 'u_G_y', 'u_G_z'), \
     ('d_G_x', 'd_G_y', 'd_G_z')
 _Q_POS_KEYS, _R_KEYS = ('q_pos_x', 'q_pos_y', 'q_pos_z'), ('r_x', 'r_y', 'r_z')
-"""Keys of the per-step status' vector values."""
+"""Keys of the per-step telemetry's vector values."""
 ENGAGEMENTS = ('none', 'autopilot')
 TIMER_SLACK = 0.9
 """A wall-timer firing up to this many periods late is still the next tick (see above)."""
@@ -120,9 +120,9 @@ class MpcNode(DiagnosedNode):
         self.lockstep_timeout = declare(self, 'lockstep_timeout', 1.0,
                                         'longest wait for a tick\'s inputs in lockstep mode '
                                         '(wall time)', lo=0.01, hi=60.0, unit='s')
-        self.publish_status = declare(self, 'publish_status', True,
-                                      'publish the per-step telemetry on '
-                                      '/uav/mpc/telemetry')
+        self.publish_telemetry = declare(self, 'publish_telemetry', True,
+                                         'publish the per-step telemetry on '
+                                         '/uav/mpc/telemetry')
         self.prediction_period = declare(
             self, 'prediction_period', 0.1, 'period of the MPC\'s predicted path on '
             '/uav/mpc/prediction (nav_msgs/Path) and of the scene on /uav/mpc/markers '
@@ -182,7 +182,7 @@ class MpcNode(DiagnosedNode):
                                                  interface.COMMAND_QOS)
         self._relative = None                       # the newest accepted relative state
         self._next_prediction = -math.inf
-        self.pub_status = self.create_publisher(JointState, interface.MPC_TELEMETRY,
+        self.pub_telemetry = self.create_publisher(JointState, interface.MPC_TELEMETRY,
                                                 interface.COMMAND_QOS)
         self.pub_config = self.create_publisher(String, interface.MPC_CONFIG,
                                                 interface.LATCHED_QOS)
@@ -260,8 +260,8 @@ class MpcNode(DiagnosedNode):
                 self.input_wait = float(p.value)
             elif p.name == 'lockstep_timeout':
                 self.lockstep_timeout = float(p.value)
-            elif p.name == 'publish_status':
-                self.publish_status = bool(p.value)
+            elif p.name == 'publish_telemetry':
+                self.publish_telemetry = bool(p.value)
             elif p.name == 'prediction_period':
                 self.prediction_period = float(p.value)
 
@@ -473,8 +473,8 @@ class MpcNode(DiagnosedNode):
         self.warn_once('static', rep.mode == 'static_gravity',
                        'no platform estimate: MPC on the static-gravity model',
                        'platform estimate received: full non-inertial model')
-        if self.publish_status and self.pub_status.get_subscription_count():
-            self._publish_status(t, sp, 1e3 * (wall - self._pending_wall))
+        if self.publish_telemetry and self.pub_telemetry.get_subscription_count():
+            self._publish_telemetry(t, sp, 1e3 * (wall - self._pending_wall))
         due = self._next_prediction
         if self.prediction_period > 0.0 and not due - 2 * self.prediction_period < t < due:
             self._next_prediction = t + self.prediction_period
@@ -502,7 +502,7 @@ class MpcNode(DiagnosedNode):
         msg.poses = poses
         return msg
 
-    def _publish_status(self, t: float, sp, wait_ms: float) -> None:
+    def _publish_telemetry(self, t: float, sp, wait_ms: float) -> None:
         rep = self.supervisor.report
         sol, wts = rep.solution, rep.weights
         modes = interface.MPC_MODES
@@ -527,7 +527,7 @@ class MpcNode(DiagnosedNode):
             position[index[key]] = float(value)
         msg.header.stamp = sec_to_stamp(t)
         msg.position = position
-        self.pub_status.publish(msg)
+        self.pub_telemetry.publish(msg)
 
     # -- diagnostics ----------------------------------------------------------------------
     def diagnostics(self):
