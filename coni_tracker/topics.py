@@ -76,8 +76,8 @@ def telemetry_values(msg) -> dict:
     values = dict(zip(msg.name, (float(v) for v in msg.position), strict=True))
     for key in ('mode', 'phase'):
         code = values.get(key)
-        values[key] = (MPC_MODES[int(code)] if code is not None and code == code
-                       and 0 <= code < len(MPC_MODES) else 'unknown')
+        values[key] = (MPC_MODES[int(code)] if code is not None and 0 <= code < len(MPC_MODES)
+                       else 'unknown')          # NaN compares False: 'unknown'
     return values
 
 

@@ -199,6 +199,8 @@ class SimNode(DiagnosedNode):
             self.pub_tf_static.publish(TFMessage(transforms=[transform_stamped(
                 0.0, self.frames['ugv'], self.frames['imu'], imu.lever_arm,
                 rot_to_quat(rpy_to_rot(*imu.mount_rpy)))]))
+        self._truth_pubs = [self.pub_ugv, self.pub_accel, *self.pub_uav.values(),
+                            *([self.pub_tf] if self.pub_tf is not None else [])]
         self.sub_setpoint = {}
         self.sub_uav_odom = None
         if self.cfg.uav_link == 'ros':
@@ -390,7 +392,8 @@ class SimNode(DiagnosedNode):
         if fresh and self.state == 'running' and 0.0 <= t <= self.scenario.duration:
             rs = self._external_relative()
             self.pub_rel[''].publish(relative_state_to_odom(rs, self.frames['ugv'],
-                                                            self.frames['uav'], *self._rel_sigma))
+                                                            self.uav_frames[''],
+                                                            *self._rel_sigma))
 
     def _external_relative(self) -> RelativeState:
         """external: the relative-state sample of the latest UAV odometry (eqs. 1.1-1.2) with
@@ -469,31 +472,27 @@ class SimNode(DiagnosedNode):
             self.endpoint.send_telemetry(t, self.sim.uav.truth())
 
     def _truth_wanted(self) -> bool:
-        return subscribed(self.pub_ugv, self.pub_accel, *self.pub_uav.values(),
-                          *([self.pub_tf] if self.pub_tf is not None else []))
+        return subscribed(*self._truth_pubs)
 
     def _publish_truth(self) -> None:
         world = self.frames['world']
         t = self.sim.t + self._origin
+        g = self.sim.ugv_truth()
         poses = []              # (child frame, p_W, q_W) for TF
         if self.cfg.uav_link != 'external':
-            g = self.sim.ugv_truth()
             for name, flight in self.sim.flights.items():
                 a = flight.uav.truth()
                 self.pub_uav[name].publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A,
                                                       world, self.uav_frames[name]))
                 poses.append((self.uav_frames[name], a.p_W_A, a.q_W_A))
-        else:
-            g = self.sim.ugv_truth()
-            if self.uav_external is not None:
-                # the latest UAV state, carried at constant velocity to this stamp: the
-                # autopilot's states arrive in bursts, and a held one read as truth beside the
-                # moving UGV would show errors that are not there (2 cm per 10 ms at 2 m/s)
-                t_uav, p, v, _, omega, q = self.uav_external
-                p = p + v * min(max(self.sim.t - t_uav, 0.0), MAX_TRUTH_EXTRAPOLATION)
-                self.pub_uav[''].publish(world_odom(t, p, v, q, omega, world,
-                                                    self.frames['uav']))
-                poses.append((self.frames['uav'], p, q))
+        elif self.uav_external is not None:
+            # the latest UAV state, carried at constant velocity to this stamp: the autopilot's
+            # states arrive in bursts, and a held one read as truth beside the moving UGV
+            # would show errors that are not there (2 cm per 10 ms at 2 m/s)
+            t_uav, p, v, _, omega, q = self.uav_external
+            p = p + v * min(max(self.sim.t - t_uav, 0.0), MAX_TRUTH_EXTRAPOLATION)
+            self.pub_uav[''].publish(world_odom(t, p, v, q, omega, world, self.uav_frames['']))
+            poses.append((self.uav_frames[''], p, q))
         self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
                                         self.frames['ugv']))
         if self.pub_tf is not None:

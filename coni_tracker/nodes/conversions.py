@@ -38,6 +38,7 @@ try:  # writers only: the readers below must work without a ROS install
     from geometry_msgs.msg import (
         AccelStamped,
         AccelWithCovarianceStamped,
+        TransformStamped,
         TwistStamped,
         TwistWithCovarianceStamped,
     )
@@ -46,7 +47,7 @@ try:  # writers only: the readers below must work without a ROS install
     from visualization_msgs.msg import Marker, MarkerArray
 except ImportError:  # pragma: no cover - exercised only on machines without ROS messages
     Time = AccelStamped = AccelWithCovarianceStamped = TwistStamped = None
-    TwistWithCovarianceStamped = Odometry = Imu = Marker = MarkerArray = None
+    TwistWithCovarianceStamped = TransformStamped = Odometry = Imu = Marker = MarkerArray = None
 
 UNKNOWN_VARIANCE = 1e6
 """Diagonal of a covariance block that is not estimated (e.g. the UGV's linear velocity)."""
@@ -309,7 +310,6 @@ def world_odom(t: float, p_W, v_W, q_W_B, omega_B, frame_id: str, child_frame_id
 def transform_stamped(t: float, parent: str, child: str, p_P_C, q_P_C):
     """geometry_msgs/TransformStamped of frame `child` in `parent` (origin p_P_C, rotation
     q_P_C wxyz), the element of a tf2_msgs/TFMessage."""
-    from geometry_msgs.msg import TransformStamped
     m = TransformStamped()
     m.header.stamp = sec_to_stamp(t)
     m.header.frame_id = parent

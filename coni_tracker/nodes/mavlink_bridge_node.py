@@ -121,21 +121,16 @@ class MavlinkBridgeNode(DiagnosedNode, LifecycleNode):
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Open the link (a bad url or signing key: FAILURE, the reason logged)."""
         key = None
-        try:
-            if self.cfg.signing_key_file:
-                try:
-                    key = load_signing_key(self.cfg.signing_key_file,
-                                           passphrase=self.cfg.signing_passphrase)
-                except ValueError as exc:
-                    raise ValueError(f'parameter signing_key_file: {exc}') from None
+        if self.cfg.signing_key_file:
             try:
-                self.bridge = Px4Bridge(self.cfg, log=self._log, signing_key=key)
+                key = load_signing_key(self.cfg.signing_key_file,
+                                       passphrase=self.cfg.signing_passphrase)
             except ValueError as exc:
-                raise ValueError(f'parameter url: {exc}') from None
+                return self._configure_failed(f'parameter signing_key_file: {exc}')
+        try:
+            self.bridge = Px4Bridge(self.cfg, log=self._log, signing_key=key)
         except ValueError as exc:
-            self._configure_error = str(exc)
-            self.get_logger().error(f'configure failed: {exc}')
-            return TransitionCallbackReturn.FAILURE
+            return self._configure_failed(f'parameter url: {exc}')
         self._published_state = None
         self._odom_count = self._truth_count = 0
         self.timer = self.create_timer(POLL_PERIOD, self._on_poll, clock=self._steady)
@@ -144,6 +139,11 @@ class MavlinkBridgeNode(DiagnosedNode, LifecycleNode):
                                f'{"on" if key else "off"}, auto_offboard '
                                f'{self.cfg.auto_offboard}, auto_arm {self.cfg.auto_arm}')
         return TransitionCallbackReturn.SUCCESS
+
+    def _configure_failed(self, why: str) -> TransitionCallbackReturn:
+        self._configure_error = why
+        self.get_logger().error(f'configure failed: {why}')
+        return TransitionCallbackReturn.FAILURE
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.forwarding = True

@@ -183,7 +183,7 @@ class MpcNode(DiagnosedNode):
         self._relative = None                       # the newest accepted relative state
         self._next_prediction = -math.inf
         self.pub_telemetry = self.create_publisher(JointState, interface.MPC_TELEMETRY,
-                                                interface.COMMAND_QOS)
+                                                   interface.COMMAND_QOS)
         self.pub_config = self.create_publisher(String, interface.MPC_CONFIG,
                                                 interface.LATCHED_QOS)
         self.create_decoded_subscription(Odometry, interface.RELATIVE_ODOM, self._on_relative,

@@ -63,12 +63,12 @@ def main(argv=None) -> int:
         if args.noise_scale is not None:
             overrides['noise.scale'] = args.noise_scale
         scenario = load_scenario(args.scenario, overrides)
-        if scenario.uavs or args.uav:
-            if not args.uav:
-                raise ConfigError(f'scenario {scenario.name} flies {len(scenario.uavs)} UAVs ('
-                                  f'{", ".join(u.name for u in scenario.uavs)}): pick one with '
-                                  '--uav NAME (coni-tracker-demo flies them all)')
+        if args.uav:
             scenario = one_uav(scenario, args.uav)
+        elif scenario.uavs:
+            raise ConfigError(f'scenario {scenario.name} flies {len(scenario.uavs)} UAVs ('
+                              f'{", ".join(u.name for u in scenario.uavs)}): pick one with '
+                              '--uav NAME (coni-tracker-demo flies them all)')
         cfg = load_controller_config(args.config, parse_set(args.set))
         if args.out is not None and args.out.exists() and not args.out.is_dir():
             raise ConfigError(f'--out {args.out}: exists and is not a directory')
