@@ -42,7 +42,9 @@ UAV link (`uav_link`):
            1.1-1.2) at its own stamp (the autopilot's sample time, mapped to this clock by
            the bridge), with the UGV truth of that time: the relative state is as old as the
            odometry, and the controller sees that age; /sim/uav/odom republishes it on the truth
-           grid, carried at constant velocity from its own stamp (at most 0.2 s). Real time
+           grid: the newest state stamped at or before each truth stamp, carried at constant
+           velocity to it (at most 0.2 s; a simulation running behind the autopilot's stream
+           does not take a state from its future). Real time
            on the system clock only (an autopilot flies in real time: a simulated clock that
            slips when the machine is busy would stall the controller while the UAV flies on):
            every stamp, /clock included, is the ROS system time, scenario time 0 at the start,
@@ -68,6 +70,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 from functools import partial
 
 import numpy as np
@@ -117,10 +120,13 @@ MAVLINK_POLL = 0.002
 STAMP_TOLERANCE = 0.5e-3
 """Lockstep over MAVLink: time_boot_ms has 1 ms resolution."""
 MAX_CATCH_UP = 20
-MAX_TRUTH_EXTRAPOLATION = 0.2
-"""external: longest time [s] the UAV's ground truth is carried forward to a truth stamp."""
 """Real-time mode: most simulation steps per timer callback when behind the wall clock; beyond
 that the simulation slips (runs slower than real time) instead of bursting."""
+MAX_TRUTH_EXTRAPOLATION = 0.2
+"""external: longest time [s] the UAV's ground truth is carried forward to a truth stamp."""
+UAV_STATE_HISTORY = 64
+"""external: UAV states kept for the truth stamps (0.64 s at 100 Hz, longer than the
+simulation runs behind the UAV's stream)."""
 
 
 class SimNode(DiagnosedNode):
@@ -150,6 +156,7 @@ class SimNode(DiagnosedNode):
         self._answered = dict.fromkeys(names, -math.inf)   # latest setpoint stamp per UAV
         self.endpoint = self._make_endpoint() if c.uav_link == 'mavlink' else None
         self.uav_external = None   # external: (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A)
+        self._uav_states: deque[tuple] = deque(maxlen=UAV_STATE_HISTORY)   # ... in time order
         self.uav_odoms = 0
         self._uav_odom_wall = 0.0
         n = self.scenario.noise
@@ -387,6 +394,9 @@ class SimNode(DiagnosedNode):
         t -= self._origin                 # system time -> scenario time
         fresh = self.uav_external is None or t > self.uav_external[0]
         self.uav_external = (t, p, v, R, omega, rot_to_quat(R))
+        if not fresh:             # its time went back: the states kept are of another time base
+            self._uav_states.clear()
+        self._uav_states.append(self.uav_external)
         self.uav_odoms += 1
         self._uav_odom_wall = time.monotonic()
         if fresh and self.state == 'running' and 0.0 <= t <= self.scenario.duration:
@@ -485,12 +495,8 @@ class SimNode(DiagnosedNode):
                 self.pub_uav[name].publish(world_odom(t, a.p_W_A, a.v_W_A, a.q_W_A, a.omega_A,
                                                       world, self.uav_frames[name]))
                 poses.append((self.uav_frames[name], a.p_W_A, a.q_W_A))
-        elif self.uav_external is not None:
-            # the latest UAV state, carried at constant velocity to this stamp: the autopilot's
-            # states arrive in bursts, and a held one read as truth beside the moving UGV
-            # would show errors that are not there (2 cm per 10 ms at 2 m/s)
-            t_uav, p, v, _, omega, q = self.uav_external
-            p = p + v * min(max(self.sim.t - t_uav, 0.0), MAX_TRUTH_EXTRAPOLATION)
+        elif self._uav_states:
+            p, v, q, omega = self._uav_state_at(self.sim.t)
             self.pub_uav[''].publish(world_odom(t, p, v, q, omega, world, self.uav_frames['']))
             poses.append((self.uav_frames[''], p, q))
         self.pub_ugv.publish(world_odom(t, g.p_W_G, g.v_W_G, g.q_W_G, g.omega_G, world,
@@ -501,6 +507,22 @@ class SimNode(DiagnosedNode):
                 transform_stamped(t, world, child, p, q) for child, p, q in poses]))
         self.pub_accel.publish(platform_truth_msg(t, g.a_app_G, g.alpha_G,
                                                   self.frames['ugv']))
+
+    def _uav_state_at(self, t: float):
+        """external: the UAV's (p_W_A, v_W_A, q_W_A, omega_A) at scenario time t: the newest
+        state stamped at or before t (the oldest kept, if all are later), carried at constant
+        velocity to t, by at most MAX_TRUTH_EXTRAPOLATION. The autopilot's states arrive in
+        bursts, and a held one read as truth beside the moving UGV would show errors that
+        are not there (2 cm per 10 ms at 2 m/s); so would a state from after t, taken while
+        the simulation runs behind the stream."""
+        state = self._uav_states[0]
+        for s in reversed(self._uav_states):
+            if s[0] <= t:
+                state = s
+                break
+        t_uav, p, v, _, omega, q = state
+        dt = min(max(t - t_uav, -MAX_TRUTH_EXTRAPOLATION), MAX_TRUTH_EXTRAPOLATION)
+        return p + v * dt, v, q, omega
 
     # -- diagnostics ------------------------------------------------------------------------
     def diagnostics(self):

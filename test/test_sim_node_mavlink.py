@@ -267,12 +267,38 @@ def test_external_mode_relative_state_from_uav_odometry(tmp_path):
     assert rs.v_G_A == pytest.approx([0.0, -0.5, 0.0], abs=1e-6)
     s = np.sqrt(0.5)
     assert rs.q_G_A == pytest.approx([s, 0.0, 0.0, -s], abs=1e-6)
-    # /sim/uav/odom: the latest odometry carried at its velocity (0.5 m/s east) to the stamp
-    # from the stamp of one of the messages sent (the latest the simulator had; one stamped
-    # after the truth's own stamp, the simulation a little behind the system clock, is not
-    # carried back: age 0)
+    # /sim/uav/odom: an odometry stamped at or before the truth's stamp, carried at its
+    # velocity (0.5 m/s east) to that stamp
     t_truth = relative_state_from_odom(truth[-1]).t
-    ages = [max(t_truth - u, 0.0) for u in sent if -0.2 < t_truth - u < 0.2]
+    ages = [t_truth - u for u in sent if 0.0 <= t_truth - u < 0.2]
     x = truth[-1].pose.pose.position.x
     assert any(x == pytest.approx(1.0 + 0.5 * age, abs=1e-6) for age in ages), (x, ages[-3:])
     assert diag['uav odometry received'] > 10
+
+
+def test_external_truth_takes_the_state_of_its_own_time(tmp_path):
+    """The truth at a stamp is the newest UAV state at or before it, carried at its velocity;
+    a simulation running behind the UAV's stream does not take a state from its future; a
+    stream whose time goes back starts anew."""
+    from coni_tracker.nodes.conversions import world_odom
+    path = tmp_path / 'external.yaml'
+    path.write_text(EXTERNAL_SCENARIO)
+    with ros_support.ros_context() as ctx:
+        sim = SimNode(context=ctx, parameter_overrides=[
+            Parameter('scenario', value=str(path)), Parameter('mode', value='realtime'),
+            Parameter('uav_link', value='external')])
+        for k in range(5):               # flying east at 2 m/s, a state every 10 ms
+            t = 10.0 + 0.01 * k
+            sim._on_uav_odom(world_odom(t, [2.0 * t, 0.0, 1.5], [2.0, 0.0, 0.0],
+                                        [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 'world', 'uav'))
+        between = sim._uav_state_at(10.025)[0]
+        behind = sim._uav_state_at(9.97)[0]
+        ahead = sim._uav_state_at(10.1)[0]
+        sim._on_uav_odom(world_odom(3.0, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0],
+                                    [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 'world', 'uav'))
+        restarted = sim._uav_state_at(10.025)[0]
+        sim.destroy_node()
+    assert between[0] == pytest.approx(20.05, abs=1e-9)    # the 10.02 state, 5 ms on
+    assert behind[0] == pytest.approx(19.94, abs=1e-9)     # the oldest, carried back
+    assert ahead[0] == pytest.approx(20.2, abs=1e-9)       # the newest, carried on
+    assert restarted == pytest.approx([0.0, 0.0, 1.0])
