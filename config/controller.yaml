@@ -87,6 +87,7 @@ mpc:  # Linear time-varying MPC over [p, v] in G (section 4, 5.1.2).
   speed_max: 50.0  # largest plausible relative speed |v_G_A|; beyond it a relative state is refused [m/s] range [0.1, 1000.0]
   latency: 0.0  # setpoint-to-actuation delay to compensate (the link, the autopilot's rate loop and the motors: the mean delay of the body rates' response) on top of the relative state's age, measured from its stamp at every step; the relative state and attitude are predicted over the setpoints in flight (coni_tracker/latency.py). With latency_estimate: the value until the first estimate [s] range [0.0, 0.2]
   latency_estimate: false  # estimate the setpoint-to-actuation delay online from the commanded and the measured body rates (coni_tracker/actuation.py) and cap each attitude gain at 0.4 / its axis's delay (roll/pitch from latency until the first estimate; yaw estimated on its own)
+  prepare_every: 2  # the QP (weights, model matrices, condensing: most of a step's compute) is built anew every this many steps; the steps between reuse the last one with their own relative state, apparent acceleration, disturbance estimate and alpha (the Euler term to first order), so its model and weights are up to this many periods old. 2 halves the preparation's CPU [steps] range [1, 4]
   max_iter: 400  # OSQP iteration limit range [10, 100000]
   eps_abs: 0.0001  # OSQP absolute tolerance range [1e-09, 1.0]
   eps_rel: 0.0001  # OSQP relative tolerance range [1e-09, 1.0]

@@ -218,6 +218,13 @@ class MpcConfig:
                                               'attitude gain at 0.4 / its axis\'s delay '
                                               '(roll/pitch from latency until the first '
                                               'estimate; yaw estimated on its own)')
+    prepare_every: int = param(2, 1, 4, 'steps',
+                               'the QP (weights, model matrices, condensing: most of a step\'s '
+                               'compute) is built anew every this many steps; the steps between '
+                               'reuse the last one with their own relative state, apparent '
+                               'acceleration, disturbance estimate and alpha (the Euler term '
+                               'to first order), so its model and weights are up to this many '
+                               'periods old. 2 halves the preparation\'s CPU')
     max_iter: int = param(400, 10, 100000, '', 'OSQP iteration limit')
     eps_abs: float = param(1e-4, 1e-9, 1.0, '', 'OSQP absolute tolerance')
     eps_rel: float = param(1e-4, 1e-9, 1.0, '', 'OSQP relative tolerance')

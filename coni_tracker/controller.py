@@ -98,6 +98,8 @@ class CgsMpcController:
         self._applied: tuple | None = None   # (A0, B0, c0, u applied) of the previous step
         self._used: PlatformEstimate | None = None   # the previous step's platform estimate
         self._prepared: _Prepared | None = None
+        self._reusable: _Prepared | None = None     # the newest QP built, for mpc.prepare_every
+        self._reuses_left = 0
         self._identify_t: float | None = None  # the tick whose actuation fits are due
         self._last_tick: float | None = None   # t of the last step
         self.state_order = StampOrder()       # the relative states' time order
@@ -111,7 +113,7 @@ class CgsMpcController:
         history, no constraint activity; the platform estimate and the reference stay."""
         self.filter = RelativeStateFilter(self.cfg.relative_filter)
         self.latency = LatencyPredictor(MAX_LATENCY, self.cfg.mpc.dt)
-        self._applied = self._used = self._prepared = None
+        self._applied = self._used = self._prepared = self._reusable = None
         self._filter_predicted = False
         self.activity = 0.0
 
@@ -196,11 +198,16 @@ class CgsMpcController:
     def prepare(self) -> None:
         """Prepare the next step now: the actuation fits that are due and its QP from the
         platform estimate the previous step used and the relative-state filter's prediction
-        over the period; call it between steps, when there is time. `step` does it itself
-        when it was not called, with the same result."""
+        over the period (or, within mpc.prepare_every, the last QP built); call it between
+        steps, when there is time. `step` does it itself when it was not called, with the
+        same result."""
         self._identify()
         if self._prepared is None and self._used is not None:
-            self._prepared = self._prepare(self._used, self.cfg.mpc.dt)
+            if self._reuses_left > 0 and self._reusable is not None:     # mpc.prepare_every
+                self._prepared = self._reusable
+                self._reuses_left -= 1
+            else:
+                self._prepared = self._prepare(self._used, self.cfg.mpc.dt)
             self._predict_filter()
 
     def _identify(self) -> None:
@@ -228,8 +235,10 @@ class CgsMpcController:
         omega, alpha = self._horizon_params(est, shift)
         model = platform_model(omega, alpha, est.a_app_G, weights, cfg.scheduling,
                                cfg.compensation and not static, lag=cfg.vehicle.accel_lag)
-        return _Prepared(static, self.p_ref, alpha, weights,
-                         self.mpc.prepare(model, self.p_ref, weights))
+        self._reusable = _Prepared(static, self.p_ref, alpha, weights,
+                                   self.mpc.prepare(model, self.p_ref, weights))
+        self._reuses_left = cfg.mpc.prepare_every - 1
+        return self._reusable
 
     def step(self, t: float) -> Setpoint:
         """One control period: never returns a non-finite setpoint."""
@@ -242,7 +251,7 @@ class CgsMpcController:
             hover = np.linalg.norm(self.platform.a_app_G) if self.platform else GRAVITY
             sp = self.mapper.hold(t, hover)
             self.latency.record(sp, sp.thrust * E3)
-            self._applied = self._used = self._prepared = None
+            self._applied = self._used = self._prepared = self._reusable = None
             self._filter_predicted = False
             report.compute_ms = 1e3 * (time.perf_counter() - t0)
             self.report = report

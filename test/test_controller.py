@@ -73,3 +73,28 @@ def test_the_prepared_step_only_solves():
     ctrl.step(3 * DT)
     assert ctrl.report.prepare_ms == prepared.qp.prepare_ms
     assert ctrl.report.compute_ms > 0 and ctrl.report.mode == 'mpc'
+
+
+def test_prepare_every_builds_the_qp_on_every_other_step():
+    """mpc.prepare_every 2: the QP is built on every other step, anew at once for a new
+    reference or a mode change; the setpoints stay close to those of a QP built every step."""
+    from dataclasses import replace
+    cfg = {n: replace(CFG, mpc=replace(CFG.mpc, prepare_every=n)) for n in (1, 2)}
+    each, every_other = CgsMpcController(cfg[1], P_REF), CgsMpcController(cfg[2], P_REF)
+    built = {each: 0, every_other: 0}
+    for ctrl in built:
+        def counted(*args, _ctrl=ctrl, _build=ctrl.mpc.prepare):
+            built[_ctrl] += 1
+            return _build(*args)
+        ctrl.mpc.prepare = counted
+    moved = P_REF + np.array([0.3, -0.2, 0.1])
+    move = {200: lambda c: c.set_reference(moved)}
+    (a, _), (b, modes) = _fly(each, 260, True, move), _fly(every_other, 260, True, move)
+    assert modes == {'mpc', 'static_gravity', 'hold'}
+    assert built[each] >= 245                   # the steps flown on the MPC, and the restarts
+    assert 0.5 * built[each] <= built[every_other] <= 0.55 * built[each]
+    assert every_other._reusable.p_ref is moved or np.array_equal(
+        every_other._reusable.p_ref, moved)
+    assert np.isfinite(b).all()
+    diff = np.abs(a - b).mean(axis=0) / np.abs(a).mean(axis=0)   # thrust, rates
+    assert diff.max() < 0.05, diff
