@@ -109,8 +109,9 @@ def check_flight(run: dict, rate_max_rp: float = 3.8) -> dict:
     if run['bridge'].get('setpoint mode') == 'attitude':     # the MPC flew on targets
         figures['attitude_targets'] = int(run['bridge']['sent as attitude targets'])
         assert figures['attitude_targets'] >= 0.9 * m['mode_fraction']['mpc'] * m['steps']
-    print(f'flight: {figures}, host {run.get("host_slowdown", 1.0):.2f}x slower than the '
-          'reference')
+    cpu = {k: round(v, 2) for k, v in m.get('cpu', {}).items()}
+    print(f'flight: {figures}, CPU {cpu}, host {run.get("host_slowdown", 1.0):.2f}x slower '
+          'than the reference')
     try:
         _check_bounds(m, figures)
     except AssertionError:
