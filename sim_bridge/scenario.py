@@ -84,6 +84,9 @@ class ImuConfig:
     gyro_bias: V3 = param((0.0, 0.0, 0.0), -1.0, 1.0, 'rad/s', 'constant gyro bias (IMU frame)')
     accel_bias: V3 = param((0.0, 0.0, 0.0), -5.0, 5.0, 'm/s^2',
                            'constant accelerometer bias (IMU frame)')
+    latency: float = param(0.0, 0.0, 2.0, 's',
+                           'delivery delay: a sample taken at its stamp t is delivered at '
+                           't + latency (the stamp stays t), e.g. a UGV IMU over a radio link')
 
 
 @dataclass(frozen=True)

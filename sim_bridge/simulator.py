@@ -16,8 +16,9 @@ once, by the `advance` call whose interval (t, t + duration] contains it (the fi
 covers t = 0). The UAV is integrated with RK4 at `uav.physics_rate`, with the steps cut at the
 relative-state sample times so each measurement is of the state at its stamp.
 
-Latency (both 0 by default), modelled in world truth: a relative sample of the state at its
-stamp t is delivered at t + `relative.latency` (stamped t), and a setpoint given at t (the
+Latency (all 0 by default), modelled in world truth: a relative sample of the state at its
+stamp t is delivered at t + `relative.latency` (stamped t), an IMU sample at t + `imu.latency`
+(stamped t), and a setpoint given at t (the
 start of its `advance` call) takes effect at t + `uav.command_latency`; the integrator stops
 at that instant, and the previous command holds until then. `advance` returns messages in
 delivery order.
@@ -180,6 +181,7 @@ class Simulator:
         self._next_rel = 0
         self._kin_last: UgvTruth | None = None   # kinematics at the last sample time of advance
         self._rel_latency = scenario.relative.latency
+        self._imu_queue: deque[ImuSample] = deque()       # taken, not delivered yet
 
     @property
     def t(self) -> float:
@@ -211,8 +213,9 @@ class Simulator:
 
         The messages are all sensor samples delivered in (t, t + duration] (the first call
         also [0]), sorted by delivery time (IMU first at equal times); a relative sample is
-        delivered `relative.latency` after its stamp. The setpoint acts from t +
-        `uav.command_latency`; setpoint.t is not used. A scenario of one UAV.
+        delivered `relative.latency` after its stamp, an IMU sample `imu.latency` after it.
+        The setpoint acts from t + `uav.command_latency`; setpoint.t is not used. A scenario of
+        one UAV.
         """
         name = self._only().name
         return [m for _, m in self.advance_fleet({name: setpoint}, duration)]
@@ -245,7 +248,11 @@ class Simulator:
         self._kin_last = _take(kin, -1) if len(kin.t) else None
         merged: list[tuple[float, int, str | None, ImuSample | RelativeState]] = []
         if n_imu:
-            merged = [(m.t, 0, None, m) for m in self.imu.sample(_take(kin, slice(0, n_imu)))]
+            self._imu_queue.extend(self.imu.sample(_take(kin, slice(0, n_imu))))
+        imu_lat = self.scenario.imu.latency
+        while self._imu_queue and self._imu_queue[0].t + imu_lat <= t_end + _T_EPS:
+            m = self._imu_queue.popleft()
+            merged.append((m.t + imu_lat, 0, None, m))
         lat = self._rel_latency
         if self.fly_uav:
             rows = [(float(t_k), _take(kin, n_imu + j)) for j, t_k in enumerate(rel_times)]

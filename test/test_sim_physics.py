@@ -497,6 +497,36 @@ def test_delayed_relative_sample_is_the_undelayed_truth_latency_earlier():
     assert np.linalg.norm(m.p_G_A - late.truth().p_G_A) > 1e-3
 
 
+def test_delayed_imu_sample_is_the_undelayed_sample_latency_later():
+    """imu.latency = 25 ms: the IMU samples are those of an undelayed run (the same noise),
+    each delivered 25 ms after its stamp, in order; the relative samples are unchanged."""
+    sc = load_scenario('high_dynamic')
+    late = Simulator(replace(sc, **{'imu.latency': 0.025}))
+    now = Simulator(sc)
+    got, sent, rel_late, rel_now = [], {}, [], []
+    for _ in range(40):
+        sp = Setpoint(0.0, 9.81, np.zeros(3))
+        for m in late.advance(sp, 0.01):
+            if isinstance(m, ImuSample):
+                got.append((late.t, m))
+            else:
+                rel_late.append(m)
+        for m in now.advance(sp, 0.01):
+            if isinstance(m, ImuSample):
+                sent[round(m.t * 200)] = m
+            else:
+                rel_now.append(m)
+    assert len(got) == len(sent) - 5               # the last 25 ms are still on their way
+    for t_deliver, m in got:
+        assert t_deliver - 0.01 - 1e-9 < m.t + 0.025 <= t_deliver + 1e-9
+        ref = sent[round(m.t * 200)]
+        assert m.t == ref.t
+        np.testing.assert_array_equal(m.gyro, ref.gyro)
+        np.testing.assert_array_equal(m.accel, ref.accel)
+    assert [m.t for _, m in got] == sorted(m.t for _, m in got)
+    assert [(m.t, tuple(m.p_G_A)) for m in rel_late] == [(m.t, tuple(m.p_G_A)) for m in rel_now]
+
+
 def test_delayed_command_acts_command_latency_after_it_is_given():
     """uav.command_latency = 20 ms is the same flight as sending each setpoint 20 ms later."""
     sc = load_scenario('high_dynamic', {'noise.scale': 0.0})
