@@ -35,7 +35,7 @@ from coni_tracker.nodes.composed import build
 from coni_tracker.nodes.process import make_executor
 from coni_tracker.tools.analyze import TOPICS, analyze
 from sim_bridge.closed_loop import run_closed_loop
-from sim_bridge.scenario import load_scenario
+from sim_bridge.scenario import SCENARIO_DIR, load_scenario
 
 ros_support.isolate()
 
@@ -74,14 +74,21 @@ def collector(ctx, msgs):
 @pytest.fixture(scope='module', params=[False, True], ids=['dds', 'intra_process'])
 def ros_run(request):
     """The scenario flown by the composed graph; (series, metrics, wall seconds, counters)."""
+    return fly(SCENARIO, DURATION, request.param)
+
+
+def fly(scenario: str, duration: float, intra_process: bool, imu_latency: float = 0.0):
+    """`scenario` (a name or file; its imu.latency `imu_latency`) flown by the composed graph
+    in lockstep for `duration` s: (series, metrics, wall seconds, counters, message
+    counts)."""
     msgs = defaultdict(list)
     sim_time = [Parameter('use_sim_time', value=True)]
     with ros_support.ros_context() as ctx:
         nodes = build(True, context=ctx, overrides={
             'imu_preprocessor': sim_time, 'ukf': sim_time,
             'mpc': [*sim_time, Parameter('lockstep', value=True)],
-            'sim': [Parameter('scenario', value=SCENARIO), Parameter('duration', value=DURATION),
-                    Parameter('start_delay', value=0.5)]}, intra_process=request.param)
+            'sim': [Parameter('scenario', value=scenario), Parameter('duration', value=duration),
+                    Parameter('start_delay', value=0.5)]}, intra_process=intra_process)
         nodes.append(collector(ctx, msgs))
         executor = make_executor(context=ctx)      # the nodes' default (run())
         for node in nodes:
@@ -96,11 +103,11 @@ def ros_run(request):
         counters = {'lockstep_timeouts': sim.lockstep_timeouts, 'mpc_late': nodes[2].late,
                     'mpc_wait_timeouts': nodes[2].wait_timeouts}
         links = nodes[0]._links
-        if request.param:   # every measurement and preview went through the links
-            assert links.delivered['measurement'] == nodes[0].published > 1000
-            assert links.delivered['preview'] >= round(DURATION / 0.01)
+        if intra_process:   # every measurement and preview went through the links
+            assert links.delivered['measurement'] == nodes[0].published > 150 * duration
+            assert links.delivered['preview'] >= round((duration - imu_latency) / 0.01)
             preview = msgs[TOPICS['preview_twist']]     # as the collector keys them
-            assert len(preview) > 0.9 * round(DURATION / 0.01)
+            assert len(preview) > 0.9 * round((duration - imu_latency) / 0.01)
         else:
             assert links is None
         executor.shutdown()
@@ -125,6 +132,22 @@ def test_lockstep_graph_tracks_like_run_closed_loop(ros_run):
     assert counters == {'lockstep_timeouts': 0, 'mpc_late': 0, 'mpc_wait_timeouts': 0}
     print(f"\nROS lockstep RMSE {metrics['rmse']:.4f} m vs run_closed_loop "
           f"{ref.metrics['rmse']:.4f} m ({wall:.1f} s wall for {DURATION:g} s)")
+
+
+def test_a_late_imu_stream_is_not_waited_for(tmp_path):
+    """The UGV IMU delivered 50 ms after its stamps (imu.latency): the MPC does not wait in
+    lockstep for a preview that comes only after its setpoint (the simulator's time stands
+    at the tick meanwhile); the graph flies like run_closed_loop on the same scenario."""
+    path = tmp_path / 'late_imu.yaml'
+    text = (SCENARIO_DIR / f'{SCENARIO}.yaml').read_text()
+    assert '\nimu:\n' in text
+    path.write_text(text.replace('\nimu:\n', '\nimu:\n  latency: 0.05\n'))
+    duration = 3.0
+    _, metrics, _, counters, _ = fly(str(path), duration, True, imu_latency=0.05)
+    ref = run_closed_loop(load_scenario(str(path), {'duration': duration}), ControllerConfig())
+    assert counters == {'lockstep_timeouts': 0, 'mpc_late': 0, 'mpc_wait_timeouts': 0}
+    assert metrics['steps'] == round(duration / 0.01)
+    assert metrics['rmse'] == pytest.approx(ref.metrics['rmse'], rel=0.10)
 
 
 def test_a_reliable_subscriber_gets_the_sensor_streams(ros_run):

@@ -419,7 +419,15 @@ class MpcNode(DiagnosedNode):
             self._wait_timer.reset()
 
     def _inputs_ready(self, k: int) -> bool:
-        t, now, wait = k * self.cfg.mpc.dt, self.now(), self._budget()
+        dt = self.cfg.mpc.dt
+        t = k * dt
+        if self.lockstep:
+            # the simulator waits for this setpoint, so its time stands at the tick's (the
+            # node clock may not have taken that /clock yet): a sample due more than half a
+            # period after the tick comes only after the setpoint
+            now, wait = max(self.now(), t), 0.5 * dt
+        else:
+            now, wait = self.now(), self._budget()
         return (self.rel_in.caught_up(t, now, wait) and self.plat_in.caught_up(t, now, wait))
 
     def _try_step(self) -> bool:
