@@ -18,10 +18,9 @@ relative-state sample times so each measurement is of the state at its stamp.
 
 Latency (all 0 by default), modelled in world truth: a relative sample of the state at its
 stamp t is delivered at t + `relative.latency` (stamped t), an IMU sample at t + `imu.latency`
-(stamped t), and a setpoint given at t (the
-start of its `advance` call) takes effect at t + `uav.command_latency`; the integrator stops
-at that instant, and the previous command holds until then. `advance` returns messages in
-delivery order.
+(stamped t), and a setpoint given at t (the start of its `advance` call) takes effect at
+t + `uav.command_latency`; the integrator stops at that instant, and the previous command
+holds until then. `advance` returns messages in delivery order.
 """
 from __future__ import annotations
 
