@@ -155,8 +155,9 @@ class SimNode(DiagnosedNode):
         self.commands: dict[str, Setpoint | None] = dict.fromkeys(names)
         self._answered = dict.fromkeys(names, -math.inf)   # latest setpoint stamp per UAV
         self.endpoint = self._make_endpoint() if c.uav_link == 'mavlink' else None
-        self.uav_external = None   # external: (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A)
-        self._uav_states: deque[tuple] = deque(maxlen=UAV_STATE_HISTORY)   # ... in time order
+        # external: the UAV states received, (t, p_W_A, v_W_A, R_W_A, omega_A, q_W_A) in time
+        # order, the newest last
+        self._uav_states: deque[tuple] = deque(maxlen=UAV_STATE_HISTORY)
         self.uav_odoms = 0
         self._uav_odom_wall = 0.0
         n = self.scenario.noise
@@ -270,7 +271,7 @@ class SimNode(DiagnosedNode):
         if self.endpoint is not None:
             commander = self.endpoint.counters['peer heartbeats'] > 0
         elif self.cfg.uav_link == 'external':
-            commander = self.uav_external is not None
+            commander = bool(self._uav_states)
         else:
             commander = all(s.get_publisher_count() >= 1 for s in self.sub_setpoint.values())
         n = self.cfg.wait_for_subscribers
@@ -392,11 +393,11 @@ class SimNode(DiagnosedNode):
                                       throttle_duration_sec=5.0)
             return
         t -= self._origin                 # system time -> scenario time
-        fresh = self.uav_external is None or t > self.uav_external[0]
-        self.uav_external = (t, p, v, R, omega, rot_to_quat(R))
+        states = self._uav_states
+        fresh = not states or t > states[-1][0]
         if not fresh:             # its time went back: the states kept are of another time base
-            self._uav_states.clear()
-        self._uav_states.append(self.uav_external)
+            states.clear()
+        states.append((t, p, v, R, omega, rot_to_quat(R)))
         self.uav_odoms += 1
         self._uav_odom_wall = time.monotonic()
         if fresh and self.state == 'running' and 0.0 <= t <= self.scenario.duration:
@@ -408,7 +409,7 @@ class SimNode(DiagnosedNode):
     def _external_relative(self) -> RelativeState:
         """external: the relative-state sample of the latest UAV odometry (eqs. 1.1-1.2) with
         the UGV truth at its stamp, with the scenario's noise (stamped in system time)."""
-        t, p_W_A, v_W_A, R_W_A, _, _ = self.uav_external
+        t, p_W_A, v_W_A, R_W_A, _, _ = self._uav_states[-1]
         g = self.sim.ugv.state(t)
         p, v, R_G_A = relative_from_world(g.p_W_G, g.v_W_G, g.R_W_G, g.omega_G, p_W_A, v_W_A,
                                           R_W_A)
