@@ -180,6 +180,7 @@ class Simulator:
         self._next_rel = 0
         self._kin_last: UgvTruth | None = None   # kinematics at the last sample time of advance
         self._rel_latency = scenario.relative.latency
+        self._imu_latency = scenario.imu.latency
         self._imu_queue: deque[ImuSample] = deque()       # taken, not delivered yet
 
     @property
@@ -248,7 +249,7 @@ class Simulator:
         merged: list[tuple[float, int, str | None, ImuSample | RelativeState]] = []
         if n_imu:
             self._imu_queue.extend(self.imu.sample(_take(kin, slice(0, n_imu))))
-        imu_lat = self.scenario.imu.latency
+        imu_lat = self._imu_latency
         while self._imu_queue and self._imu_queue[0].t + imu_lat <= t_end + _T_EPS:
             m = self._imu_queue.popleft()
             merged.append((m.t + imu_lat, 0, None, m))

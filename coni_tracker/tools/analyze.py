@@ -76,8 +76,6 @@ def read_bag(path, topics=None, log_times: bool = False, namespace: str = '') ->
     return out
 
 
-
-
 def _f(values: dict, key: str) -> float:
     v = values.get(key)
     try:
